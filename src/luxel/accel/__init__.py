@@ -1,0 +1,1 @@
+"""Acceleration structures for ray queries against spheres (filled in below)."""

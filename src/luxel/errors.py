@@ -1,0 +1,56 @@
+"""Exceptions raised by luxel.
+
+Every error that a user can cause (bad input files, invalid scenes, bad options) is a
+subclass of :class:`LuxelError`, so that the command-line interface can print it as one
+clear line and exit non-zero.
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+
+
+class LuxelError(Exception):
+    """Base class of every error luxel raises on purpose."""
+
+
+class SceneError(LuxelError, ValueError):
+    """A scene or frame is invalid (NaN positions, non-positive radii, length mismatch, ...)."""
+
+
+class ReadError(LuxelError, ValueError):
+    """A file could not be read.
+
+    The message always names the file and, where known, the line (1-based) or the frame
+    (0-based) where the problem was found.
+    """
+
+    def __init__(
+        self,
+        path: str | PathLike[str] | None,
+        message: str,
+        *,
+        line: int | None = None,
+        frame: int | None = None,
+    ) -> None:
+        self.path = None if path is None else str(path)
+        self.line = line
+        self.frame = frame
+        self.reason = message
+        where = []
+        if self.path is not None:
+            where.append(self.path)
+        if frame is not None:
+            where.append(f"frame {frame}")
+        if line is not None:
+            where.append(f"line {line}")
+        prefix = ", ".join(where)
+        super().__init__(f"{prefix}: {message}" if prefix else message)
+
+
+class CameraError(LuxelError, ValueError):
+    """A camera is degenerate (eye at the target, up parallel to the view direction, ...)."""
+
+
+class RenderError(LuxelError, ValueError):
+    """A render request is invalid (unknown shading model, bad colours, ...)."""

@@ -1,0 +1,147 @@
+"""Seeded example scenes shared by the tests, the docs, the demo and the benchmarks.
+
+All generators are deterministic functions of their arguments. Lengths are in units of
+the sphere radius (the examples use unit spheres, radius 1, so touching neighbours on a
+simple-cubic lattice are 2 units apart).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import SceneError
+from ._scene import Frame, Scene
+
+__all__ = ["cube4", "cube4_hollow", "cube4_inserted", "cracked_block", "gas"]
+
+
+def _lattice(nx: int, ny: int, nz: int, spacing: float = 2.0) -> np.ndarray:
+    """(nx*ny*nz, 3) float64 simple-cubic lattice, x fastest, centred on the origin."""
+    ix, iy, iz = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
+    p = np.stack([ix.ravel(), iy.ravel(), iz.ravel()], axis=1).astype(np.float64) * spacing
+    p -= p.mean(axis=0)
+    return p
+
+
+def cube4() -> Scene:
+    """The paper's physical model: 4x4x4 touching unit spheres on a 2-unit lattice (64 balls).
+
+    Centred on the origin: centres at -3, -1, 1, 3 along each axis.
+    """
+    return Scene(Frame(_lattice(4, 4, 4), 1.0, where="cube4"), source="cube4")
+
+
+def _hollow_mask(p: np.ndarray) -> np.ndarray:
+    return (np.abs(p) < 2.0).all(axis=1)
+
+
+def cube4_hollow() -> Scene:
+    """The paper's second model: :func:`cube4` with the 8 centre balls removed (56 balls)."""
+    p = _lattice(4, 4, 4)
+    return Scene(Frame(p[~_hollow_mask(p)], 1.0, where="cube4_hollow"), source="cube4_hollow")
+
+
+def cube4_inserted(k: int, seed: int = 0) -> Scene:
+    """A study stimulus: :func:`cube4_hollow` with ``k`` balls (0..8) put back into its hollow.
+
+    The ``k`` sites are chosen among the 8 hollow lattice sites by ``seed``; the inserted
+    balls get type 1 (the shell is type 0) and the attribute ``inserted`` (1 for them).
+    ``k = 0`` is the hollow cube and ``k = 8`` the full cube (up to particle order).
+    """
+    if not 0 <= int(k) <= 8:
+        raise SceneError(f"cube4_inserted: k must be between 0 and 8 (the hollow has 8 sites), got {k}")
+    p = _lattice(4, 4, 4)
+    hollow = _hollow_mask(p)
+    sites = p[hollow]
+    rng = np.random.default_rng(seed)
+    chosen = sites[np.sort(rng.choice(8, size=int(k), replace=False))]
+    shell = p[~hollow]
+    pos = np.concatenate([shell, chosen])
+    types = np.concatenate([np.zeros(len(shell), np.int32), np.ones(len(chosen), np.int32)])
+    return Scene(
+        Frame(pos, 1.0, types=types, type_names=("shell", "inserted"),
+              attributes={"inserted": (types == 1).astype(np.float32)},
+              where=f"cube4_inserted({k}, seed={seed})"),
+        source=f"cube4_inserted({k})",
+    )
+
+
+def cracked_block(nx: int = 40, ny: int = 40, nz: int = 24, seed: int = 0,
+                  jitter: float = 0.04) -> Scene:
+    """A block of simple-cubic touching unit spheres with a crack open at the top.
+
+    The block has ``nx * ny * nz`` lattice sites (2 units apart, centred on the origin,
+    z up), each jittered uniformly by up to ``jitter`` (in radii) per axis. A crack runs
+    along y through the middle of the block: a wedge, widest at the top face and closing
+    at about 55% of the depth, whose mid-plane wanders smoothly in x (seeded). Particles
+    inside the wedge are removed. ``cracked_block(90, 90, 64)`` has ~0.5M particles (the
+    size of the paper's Bullet data set); ``cracked_block(110, 110, 84)`` ~1M.
+
+    Attributes: ``crack_distance`` (N,) float32, the distance of each centre from the
+    crack surface (units of radius), useful to try colour maps; ``height`` (N,) float32, z.
+    """
+    for name, v in (("nx", nx), ("ny", ny), ("nz", nz)):
+        if int(v) < 1:
+            raise SceneError(f"cracked_block: {name} must be >= 1, got {v}")
+    rng = np.random.default_rng(seed)
+    p = _lattice(int(nx), int(ny), int(nz))
+    p += rng.uniform(-jitter, jitter, size=p.shape)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    height = hi[2] - lo[2]
+    # Mid-plane x_c(y): two seeded sinusoids, amplitude a few spheres.
+    span_y = max(hi[1] - lo[1], 1.0)
+    ph = rng.uniform(0, 2 * np.pi, size=2)
+    amp = 0.06 * (hi[0] - lo[0])
+    yy = (p[:, 1] - lo[1]) / span_y
+    xc = amp * (0.7 * np.sin(2 * np.pi * 0.8 * yy + ph[0]) + 0.3 * np.sin(2 * np.pi * 2.3 * yy + ph[1]))
+    # Half width: widest at the top, closing linearly to 0 at 55% depth.
+    top_half = max(2.2, 0.045 * (hi[0] - lo[0]))
+    depth = (hi[2] - p[:, 2]) / max(height, 1.0)
+    half = top_half * np.clip(1.0 - depth / 0.55, 0.0, None)
+    dist = np.abs(p[:, 0] - xc) - half
+    keep = dist > 0.0
+    # Keep the crack inside the block along y (it stops short of both y faces).
+    inside_y = (yy > 0.08) & (yy < 0.92)
+    keep |= ~inside_y
+    p = p[keep]
+    d = np.where(inside_y[keep], dist[keep], np.abs(p[:, 0] - xc[keep]))
+    return Scene(
+        Frame(p, 1.0,
+              attributes={"crack_distance": d.astype(np.float32),
+                          "height": p[:, 2].astype(np.float32)},
+              where=f"cracked_block({nx}, {ny}, {nz}, seed={seed})"),
+        source=f"cracked_block({nx},{ny},{nz})",
+    )
+
+
+def gas(n: int = 10_000, volume_fraction: float = 0.1, seed: int = 0,
+        polydispersity: float = 0.0) -> Scene:
+    """``n`` spheres placed uniformly at random (overlaps allowed) in a cube centred on the origin.
+
+    The cube side L is chosen so that the spheres' total volume is ``volume_fraction`` of
+    L^3. Radii are 1, or log-normal with sigma ``polydispersity`` (normalised to mean volume
+    4/3 pi). Two types (``"A"``, ``"B"``, half each) and the attribute ``speed`` (N,),
+    Maxwell-Boltzmann distributed with unit temperature, are included for colouring.
+    """
+    if int(n) < 1:
+        raise SceneError(f"gas: n must be >= 1, got {n}")
+    if not 0.0 < volume_fraction < 1.0:
+        raise SceneError(f"gas: volume_fraction must be in (0, 1), got {volume_fraction}")
+    rng = np.random.default_rng(seed)
+    n = int(n)
+    if polydispersity > 0:
+        r = rng.lognormal(0.0, polydispersity, size=n)
+        r /= np.cbrt(np.mean(r**3))
+    else:
+        r = np.ones(n)
+    vol = (4.0 / 3.0) * np.pi * np.sum(r**3)
+    side = np.cbrt(vol / volume_fraction)
+    p = rng.uniform(-side / 2, side / 2, size=(n, 3))
+    types = (rng.random(n) < 0.5).astype(np.int32)
+    speed = np.linalg.norm(rng.normal(size=(n, 3)), axis=1).astype(np.float32)
+    return Scene(
+        Frame(p, r, types=types, type_names=("A", "B"), attributes={"speed": speed},
+              box=np.array([[-side / 2] * 3, [side / 2] * 3]),
+              where=f"gas({n}, {volume_fraction}, seed={seed})"),
+        source=f"gas({n},{volume_fraction})",
+    )
