@@ -1,0 +1,21 @@
+"""File readers: ``luxel.io.read(path) -> Scene``.
+
+>>> import luxel.io
+>>> sorted(luxel.io.formats())  # doctest: +NORMALIZE_WHITESPACE
+['gsd', 'hdf5', 'lammps-data', 'lammps-dump', 'npy', 'npz', 'table', 'xyz']
+
+Each format is one module registering a reader; :func:`read` chooses by content (sniffing
+the first bytes), then by suffix, unless ``format=`` is given. Multi-frame formats return a
+lazy :class:`~luxel.scene.Scene` whose frames are parsed when first accessed. Every problem
+with a file raises :class:`luxel.errors.ReadError` naming the file and the line or frame.
+Optional dependencies (``gsd``, ``h5py``) are imported only when such a file is read.
+See docs/io.md.
+"""
+
+from ._registry import Format, detect, formats, read, register
+
+# Registration order is sniffing order: binary magic numbers first, then text formats from
+# the most to the least distinctive.
+from . import npz, gsd, hdf5, lammps_dump, xyz, lammps_data, table  # noqa: E402,F401  isort: skip
+
+__all__ = ["Format", "detect", "formats", "read", "register"]
