@@ -372,7 +372,24 @@ def parse_rows(
         locate_bad_line(path, text, nrows=nrows, ncols=ncols, first_line=first_line, frame=frame,
                         str_cols=str_cols, delimiter=delimiter, comments=comments, what=what,
                         skip_blank=skip_blank)
+    finite = np.isfinite(arr)
+    if not finite.all():  # inf/nan would poison box conversions, radii and sorting downstream
+        r, c = (int(v[0]) for v in np.nonzero(~finite))
+        raise ReadError(path, f"column {c + 1} of {what} row {r + 1} is not a finite number ({arr[r, c]})",
+                        frame=frame, line=_data_line(text, r, first_line, comments))
     return arr, labels
+
+
+def _data_line(text: str, row: int, first_line: int, comments: str | None) -> int:
+    """1-based line number of data row ``row`` (0-based) of ``text``, skipping what loadtxt skips."""
+    seen = -1
+    for i, raw in enumerate(text.split("\n")):
+        body = raw.split(comments, 1)[0] if comments else raw
+        if body.strip():
+            seen += 1
+            if seen == row:
+                return first_line + i
+    return first_line
 
 
 def locate_bad_line(path: Path, text: str, *, nrows: int, ncols: int, first_line: int,
