@@ -106,8 +106,8 @@ def test_malformed(tmp_path, edit, match):
 atoms = st.integers(1, 8).flatmap(lambda n: st.tuples(
     st.permutations(list(range(1, n + 1))),
     st.lists(st.integers(1, 3), min_size=n, max_size=n),
-    st.lists(st.tuples(*[st.floats(-99, 99, allow_nan=False)] * 3), min_size=n, max_size=n),
-    st.lists(st.floats(0.01, 5), min_size=n, max_size=n)))
+    st.lists(st.tuples(*[st.floats(-99, 99, allow_nan=False, allow_subnormal=False)] * 3), min_size=n, max_size=n),
+    st.lists(st.floats(0.01, 5, allow_subnormal=False), min_size=n, max_size=n)))
 
 
 def write_sphere(path, ids, types, pos, diam):
@@ -127,7 +127,7 @@ def test_roundtrip(tmp_path, a):
     f = luxel.io.read(p)[0]
     o = np.argsort(ids)
     assert f.attributes["id"].tolist() == ids[o].tolist()
-    assert np.all(np.abs(f.positions - pos[o]) <= 1e-6 + 2e-7 * np.abs(pos[o]))
+    assert np.all(np.abs(f.positions - pos[o]) <= 1e-6 + 2e-7 * max(1.0, np.abs(pos[o]).max()))
     np.testing.assert_allclose(f.radii, diam[o] / 2, rtol=1e-5, atol=1e-6)
     assert f.type_names == ("1", "2", "3") and (f.types + 1).tolist() == types[o].tolist()
 

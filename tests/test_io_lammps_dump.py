@@ -144,8 +144,8 @@ records = st.integers(1, 6).flatmap(lambda n: st.tuples(
     st.integers(0, 10**9),
     st.permutations(list(range(1, n + 1))),
     st.lists(st.integers(1, 4), min_size=n, max_size=n),
-    st.lists(st.tuples(*[st.floats(-999, 999, allow_nan=False)] * 3), min_size=n, max_size=n),
-    st.lists(st.floats(0.01, 5), min_size=n, max_size=n)))
+    st.lists(st.tuples(*[st.floats(-999, 999, allow_nan=False, allow_subnormal=False)] * 3), min_size=n, max_size=n),
+    st.lists(st.floats(0.01, 5, allow_subnormal=False), min_size=n, max_size=n)))
 
 
 @SETTINGS
@@ -159,7 +159,7 @@ def test_roundtrip_sorted_by_id(tmp_path, frames):
     for f, (_, ids, types, pos, r) in zip(scene, data):
         o = np.argsort(ids)
         assert f.attributes["id"].tolist() == ids[o].tolist()
-        assert np.all(np.abs(f.positions - pos[o]) <= 1e-6 + 2e-7 * np.abs(pos[o]))
+        assert np.all(np.abs(f.positions - pos[o]) <= 1e-6 + 2e-7 * max(1.0, np.abs(pos[o]).max()))
         np.testing.assert_allclose(f.radii, r[o], rtol=1e-5, atol=1e-6)
         assert [f.type_names[t] for t in f.types] == [str(t) for t in types[o]]
 

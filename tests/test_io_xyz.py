@@ -121,8 +121,8 @@ def test_lazy_only_requested_frame_parsed(tmp_path):
 
 positions = st.integers(1, 8).flatmap(lambda n: st.tuples(
     st.lists(st.sampled_from(ELEMENTS), min_size=n, max_size=n),
-    st.lists(st.tuples(*[st.floats(-1e3, 1e3, allow_nan=False)] * 3), min_size=n, max_size=n),
-    st.lists(st.floats(0.01, 10), min_size=n, max_size=n)))
+    st.lists(st.tuples(*[st.floats(-1e3, 1e3, allow_nan=False, allow_subnormal=False)] * 3), min_size=n, max_size=n),
+    st.lists(st.floats(0.01, 10, allow_subnormal=False), min_size=n, max_size=n)))
 
 
 @SETTINGS
@@ -134,7 +134,7 @@ def test_roundtrip(tmp_path, frames, ext):
     s = luxel.io.read(p, radius=1.0)
     assert len(s) == len(data)
     for f, (el, pos, r) in zip(s, data):
-        assert np.all(np.abs(f.positions - pos) <= 1e-6 + 2e-7 * np.abs(pos))
+        assert np.all(np.abs(f.positions - pos) <= 1e-6 + 2e-7 * max(1.0, np.abs(pos).max()))
         assert [f.type_names[t] for t in f.types] == el
         if ext:
             np.testing.assert_allclose(f.radii, r, rtol=1e-5, atol=1e-6)

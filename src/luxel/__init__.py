@@ -1,1 +1,39 @@
-"""luxel"""
+"""luxel: global illumination for interactive visualization of large particle data sets.
+
+API index
+=========
+
+Scenes and files
+    :class:`Scene`, :class:`Frame` — validated, immutable particle data (one or more frames)
+    :func:`read` — open a particle file (npz/npy, XYZ/extXYZ, LAMMPS dump and data, GSD, HDF5, CSV)
+    :mod:`luxel.scene.examples` — seeded example scenes (cube4, cracked_block, gas, ...)
+Acceleration
+    :func:`luxel.accel.build` — grid/BVH over spheres; closest-hit and any-hit ray queries
+Rendering
+    :class:`Camera` — pinhole camera (``Camera.fit`` frames a scene, ``orbit`` for paths)
+    :func:`render` — CPU ray caster, shading ``phong`` / ``phong-shadows``
+    :class:`Phong` — shading parameters
+    :func:`write_png`, :func:`write_npy` — image output (8-bit sRGB / linear float32)
+Configuration
+    :func:`luxel.config.threads` — thread count for the parallel kernels
+Errors
+    :mod:`luxel.errors` — SceneError, ReadError, CameraError, RenderError (all LuxelError)
+"""
+
+from __future__ import annotations
+
+from . import errors
+from .render import Camera, Phong, render, write_npy, write_png
+from .scene import Frame, Scene, examples
+
+__version__ = "0.1.0"
+
+__all__ = ["Camera", "Frame", "Phong", "Scene", "errors", "examples", "read", "render",
+           "write_npy", "write_png", "__version__"]
+
+
+def read(path, format=None, **options):  # noqa: A002 - mirrors luxel.io.read
+    """Open a particle file as a :class:`Scene` (see :func:`luxel.io.read`)."""
+    from .io import read as _read
+
+    return _read(path, format=format, **options)

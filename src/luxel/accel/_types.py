@@ -1,8 +1,12 @@
-"""The acceleration-structure record passed to every ray-query kernel.
+"""The acceleration-structure records passed to the ray-query kernels.
 
-One named tuple type for both structures so that every kernel (renderer, bake) is
-compiled once and dispatches on ``kind`` at run time; the arrays of the structure not in
-use are empty.
+:class:`GridAccel` and :class:`BVHAccel` are distinct named-tuple types so that numba
+compiles each kernel once per structure and dispatches at compile time (see
+``_traverse.py``): a run-time branch between two traversals in one kernel cost ~75% more
+time per ray in measurements (179 vs 101 ns per primary ray).
+
+``Accel`` (both structures in one record, chosen by ``kind``) is the older layout, kept
+only so the BVH kernels can be exercised through it.
 """
 
 from __future__ import annotations
@@ -13,6 +17,36 @@ import numpy as np
 
 KIND_GRID = 0
 KIND_BVH = 1
+
+
+class GridAccel(NamedTuple):
+    """Spheres plus a uniform grid (fields as the ``g_*`` fields of :class:`Accel`, plus ``g_spheres``).
+
+    ``g_spheres`` (M, 4) float32 holds (x, y, z, r) of sphere ``g_items[k]`` at row k: a copy
+    that makes the spheres of a cell contiguous in memory (measured: 100 -> 63 ns per
+    primary ray on a 0.5M-sphere block, for 16 bytes per reference).
+    """
+
+    centers: np.ndarray
+    radii: np.ndarray
+    g_lo: np.ndarray
+    g_cell: np.ndarray
+    g_dims: np.ndarray
+    g_start: np.ndarray
+    g_items: np.ndarray
+    g_spheres: np.ndarray
+
+
+class BVHAccel(NamedTuple):
+    """Spheres plus a BVH (fields as the ``b_*`` fields of :class:`Accel`)."""
+
+    centers: np.ndarray
+    radii: np.ndarray
+    b_lo: np.ndarray
+    b_hi: np.ndarray
+    b_left: np.ndarray
+    b_count: np.ndarray
+    b_items: np.ndarray
 
 
 class Accel(NamedTuple):

@@ -150,11 +150,29 @@ def read(
         if not ok:
             raise ReadError(p, f"radius= must be a positive number, got {radius!r}")
     try:
-        return fmt.reader(p, radius=radius, radii=radii, **options)
+        with np.errstate(under="ignore"):  # tiny numbers are fine; callers may run with seterr(all="raise")
+            return fmt.reader(p, radius=radius, radii=radii, **options)
     except LuxelError:
         raise
+    except FloatingPointError as exc:
+        raise ReadError(p, f"numbers out of range: {exc}") from None
     except (OSError, MemoryError) as exc:
         raise ReadError(p, f"cannot read: {exc}") from exc
+
+
+def lazy_scene(path: Path, n: int, load: Callable[[int], Frame], metadata: Mapping[str, Any]) -> Scene:
+    """``Scene.lazy`` over ``load``, with floating-point trouble turned into a ReadError for that frame."""
+
+    def guarded(k: int) -> Frame:
+        try:
+            with np.errstate(under="ignore"):
+                return load(k)
+        except FloatingPointError as exc:
+            raise ReadError(path, f"numbers out of range: {exc}", frame=k) from None
+        except (OSError, MemoryError) as exc:
+            raise ReadError(path, f"cannot read: {exc}", frame=k) from exc
+
+    return Scene.lazy(n, guarded, source=str(path), metadata=metadata)
 
 
 # ---------------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import ReadError
 from ..scene import Frame, Scene
-from ._registry import (Format, RadiiMap, RadiusPolicy, columns_to_attributes, decode, is_number,
+from ._registry import (Format, lazy_scene, RadiiMap, RadiusPolicy, columns_to_attributes, decode, is_number,
                         lammps_types, make_frame, names_to_types, parse_rows, read_bytes, register)
 
 _MARK = b"ITEM: TIMESTEP"
@@ -67,8 +67,7 @@ def read_lammps_dump(path: Path, *, radius: float | None = None, radii: RadiiMap
         text = decode(path, read_bytes(path, offsets[k], stops[k]), lines[k], k)
         return _parse_frame(path, text, k, lines[k], policy)
 
-    return Scene.lazy(len(offsets), load, source=str(path),
-                      metadata={"format": "lammps-dump", "timesteps": steps})
+    return lazy_scene(path, len(offsets), load, {"format": "lammps-dump", "timesteps": steps})
 
 
 def _header(path: Path, text: str, k: int, line: int) -> tuple[dict[str, tuple[str, list[str], int]], str, int]:

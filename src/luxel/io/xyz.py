@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import ReadError
 from ..scene import Frame, Scene
-from ._registry import (Format, RadiiMap, RadiusPolicy, decode, is_number, line_offsets_after,
+from ._registry import (Format, lazy_scene, RadiiMap, RadiusPolicy, decode, is_number, line_offsets_after,
                         make_frame, names_to_types, parse_rows, read_bytes, register)
 
 _KV = re.compile(r"""([A-Za-z_][\w\-]*)\s*=\s*("(?:[^"\\]|\\.)*"|'[^']*'|\{[^}]*\}|\S+)""")
@@ -89,8 +89,8 @@ def _index(path: Path) -> tuple[list[tuple[int, int, int, int]], ReadError | Non
                 pos, line = stop, line + n + 2
         finally:
             del buf  # release the view so the mmap can close
-    if not frames and bad is not None:
-        raise bad
+    if not frames:
+        raise bad if bad is not None else ReadError(path, "empty file (only blank lines)")
     return frames, bad
 
 
@@ -105,7 +105,7 @@ def read_xyz(path: Path, *, radius: float | None = None, radii: RadiiMap = None)
         start, stop, line, n = frames[k]
         return _parse_frame(path, decode(path, read_bytes(path, start, stop), line, k), k, line, n, policy)
 
-    return Scene.lazy(len(frames) + (bad is not None), load, source=str(path), metadata={"format": "xyz"})
+    return lazy_scene(path, len(frames) + (bad is not None), load, {"format": "xyz"})
 
 
 def _parse_frame(path: Path, text: str, k: int, line: int, n: int, policy: RadiusPolicy) -> Frame:

@@ -61,7 +61,8 @@ class Frame:
         whose lengths do not match.
     """
 
-    __slots__ = ("_positions", "_radii", "_types", "_type_names", "_attributes", "_box", "_where")
+    __slots__ = ("_positions", "_radii", "_types", "_type_names", "_attributes", "_box", "_where",
+                 "__weakref__")
 
     def __init__(
         self,

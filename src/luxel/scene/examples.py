@@ -94,10 +94,10 @@ def cracked_block(nx: int = 40, ny: int = 40, nz: int = 24, seed: int = 0,
     amp = 0.06 * (hi[0] - lo[0])
     yy = (p[:, 1] - lo[1]) / span_y
     xc = amp * (0.7 * np.sin(2 * np.pi * 0.8 * yy + ph[0]) + 0.3 * np.sin(2 * np.pi * 2.3 * yy + ph[1]))
-    # Half width: widest at the top, closing linearly to 0 at 55% depth.
-    top_half = max(2.2, 0.045 * (hi[0] - lo[0]))
+    # Half width: widest at the top, closing linearly to 0 at 60% depth.
+    top_half = max(2.2, 0.06 * (hi[0] - lo[0]))
     depth = (hi[2] - p[:, 2]) / max(height, 1.0)
-    half = top_half * np.clip(1.0 - depth / 0.55, 0.0, None)
+    half = top_half * np.clip(1.0 - depth / 0.6, 0.0, None)
     dist = np.abs(p[:, 0] - xc) - half
     keep = dist > 0.0
     # Keep the crack inside the block along y (it stops short of both y faces).

@@ -1,0 +1,178 @@
+"""CPU rendering of sphere scenes: ``render(scene, camera, shading=..., colors=...)``.
+
+Shading models
+==============
+
+=================  ==========================================================================
+``phong``          ambient + Lambert + Phong specular, one directional light (no shadows)
+``phong-shadows``  the same, with a shadow ray per lit point (the paper's baseline)
+=================  ==========================================================================
+
+The result is a linear float32 (H, W, 3) image; :func:`write_png` encodes it as sRGB.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .. import accel as _accel
+from ..config import get_threads, njit
+from ..config import threads as _threads
+from ..errors import RenderError
+from ..scene import Frame, Scene
+from ._raycast import SHADE_PHONG, SHADE_PHONG_SHADOWS, band_order, render_kernel
+from .camera import Camera
+from .colors import resolve_colors, srgb_to_linear
+from .image import to_srgb8, write_npy, write_png
+
+__all__ = ["Camera", "Phong", "render", "SHADINGS", "write_png", "write_npy", "to_srgb8",
+           "resolve_colors"]
+
+SHADINGS = {"phong": SHADE_PHONG, "phong-shadows": SHADE_PHONG_SHADOWS}
+
+
+@dataclass(frozen=True)
+class Phong:
+    """Parameters of the Phong shading models.
+
+    ==============  =======  ==============================================================
+    parameter       default  meaning
+    ==============  =======  ==============================================================
+    ambient         0.25     constant ambient term (fraction of the particle colour)
+    diffuse         0.75     Lambert term weight
+    specular        0.25     white specular highlight weight
+    shininess       40       Phong exponent
+    light           see ->   direction *towards* the light, (3,) floats
+    light_space     camera   "camera": light given as (right, up, towards-viewer) in the
+                             camera frame, so the lighting follows the view; "world": world axes
+    ==============  =======  ==============================================================
+
+    The default light (-0.35, 0.55, 0.75) in camera space comes from the upper left, in front
+    of the scene, so shadows fall down and to the right of the particles that cast them.
+    """
+
+    ambient: float = 0.25
+    diffuse: float = 0.75
+    specular: float = 0.25
+    shininess: float = 40.0
+    light: tuple[float, float, float] = (-0.35, 0.55, 0.75)
+    light_space: str = "camera"
+
+    def __post_init__(self) -> None:
+        for name in ("ambient", "diffuse", "specular", "shininess"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v >= 0):
+                raise RenderError(f"Phong.{name} must be finite and >= 0, got {v}")
+        if self.light_space not in ("camera", "world"):
+            raise RenderError(f"Phong.light_space must be 'camera' or 'world', got {self.light_space!r}")
+        l = np.asarray(self.light, np.float64)
+        if l.shape != (3,) or not np.isfinite(l).all() or np.linalg.norm(l) == 0:
+            raise RenderError(f"Phong.light must be a non-zero 3-vector, got {self.light!r}")
+
+    def world_light(self, camera: Camera) -> np.ndarray:
+        """(3,) float64 unit world-space direction towards the light for this camera."""
+        l = np.asarray(self.light, np.float64)
+        if self.light_space == "camera":
+            fwd, right, up = camera.basis()
+            l = right * l[0] + up * l[1] - fwd * l[2]
+        return l / np.linalg.norm(l)
+
+
+@njit
+def _inside(centers, radii, x, y, z):
+    """Index of the first sphere containing the point (x, y, z), or -1."""
+    for i in range(centers.shape[0]):
+        dx = centers[i, 0] - x
+        dy = centers[i, 1] - y
+        dz = centers[i, 2] - z
+        if dx * dx + dy * dy + dz * dz < radii[i] * radii[i]:
+            return i
+    return -1
+
+
+_ACCEL_CACHE: "weakref.WeakKeyDictionary[Frame, _accel.AccelType]" = weakref.WeakKeyDictionary()
+
+
+def accel_for(frame: Frame) -> _accel.AccelType:
+    """The acceleration structure of ``frame``, built once and cached while the frame lives."""
+    acc = _ACCEL_CACHE.get(frame)
+    if acc is None:
+        acc = _accel.build(frame)
+        _ACCEL_CACHE[frame] = acc
+    return acc
+
+
+def render(
+    scene: Scene | Frame,
+    camera: Camera | None = None,
+    shading: str = "phong",
+    colors: object = None,
+    *,
+    frame: int = 0,
+    cmap: str = "viridis",
+    color_range: npt.ArrayLike | None = None,
+    phong: Phong | None = None,
+    background: npt.ArrayLike = (1.0, 1.0, 1.0),
+    supersample: int = 1,
+    accel: _accel.AccelType | None = None,
+    threads: int | None = None,
+    return_hits: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """Render one frame with a CPU ray caster.
+
+    Parameters
+    ----------
+    scene : Scene or Frame
+    camera : Camera, optional — default :meth:`Camera.fit` (800 x 600)
+    shading : "phong" or "phong-shadows"
+    colors : see :func:`luxel.render.colors.resolve_colors` (None, "type", an attribute
+        name, 3 linear RGB numbers, or (N, 3) linear RGB)
+    frame : int — which frame of a Scene
+    cmap, color_range : colormap name and (lo, hi) when colouring by an attribute
+    phong : Phong parameters (light, weights)
+    background : 3 floats, linear RGB (default white)
+    supersample : int s >= 1 — s x s rays per pixel on a regular sub-grid, box-filtered
+    accel : a prebuilt :class:`luxel.accel.Accel` for this frame (else built and cached)
+    threads : threads to use (default: the current setting, all cores unless changed)
+    return_hits : also return the (H, W) int32 index of the particle at each pixel centre
+
+    Returns
+    -------
+    image : (H, W, 3) float32 linear RGB; and ``hits`` (H, W) int32 (-1: background) if asked
+    """
+    f = scene[frame] if isinstance(scene, Scene) else scene
+    if not isinstance(f, Frame):
+        raise RenderError(f"render needs a luxel Scene or Frame, got {type(scene).__name__}")
+    if shading not in SHADINGS:
+        raise RenderError(f"unknown shading {shading!r}; choose from {', '.join(SHADINGS)}")
+    if camera is None:
+        camera = Camera.fit(f)
+    ph = phong or Phong()
+    ss = int(supersample)
+    if ss < 1 or ss > 16:
+        raise RenderError(f"supersample must be in 1..16, got {supersample}")
+    bg = np.asarray(background, np.float64)
+    if bg.shape != (3,) or not np.isfinite(bg).all():
+        raise RenderError(f"background must be 3 finite numbers, got {background!r}")
+    cols = resolve_colors(f, colors, cmap, color_range)
+    acc = accel if accel is not None else accel_for(f)
+    if len(acc.radii) != len(f):
+        raise RenderError("the acceleration structure was built for another frame")
+    # A camera inside a particle would see only that particle's inside.
+    inside = _inside(f.positions, f.radii, *camera.eye)
+    if inside >= 0:
+        raise RenderError(f"the camera eye {camera.eye} is inside particle {inside}")
+    params = np.array([ph.ambient, ph.diffuse, ph.specular, ph.shininess], np.float64)
+    light = ph.world_light(camera)
+    image = np.empty((camera.height, camera.width, 3), np.float32)
+    hits = np.empty((camera.height, camera.width), np.int32)
+    with _threads(threads if threads is not None else get_threads()) as nt:
+        bands = band_order(camera.height, nt)
+        render_kernel(acc, camera.raster(), cols, bg, SHADINGS[shading], params, light, ss,
+                      bands, 4, image, hits)
+    return (image, hits) if return_hits else image

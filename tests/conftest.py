@@ -1,0 +1,15 @@
+"""Shared test set-up: floating-point errors raise, numba threads restored after each test."""
+
+import numpy as np
+import pytest
+
+np.seterr(all="raise")
+
+
+@pytest.fixture(autouse=True)
+def _restore_threads():
+    from luxel.config import get_threads, set_threads
+
+    n = get_threads()
+    yield
+    set_threads(n)

@@ -1,0 +1,75 @@
+"""Slow, obviously-correct NumPy oracles for the fast kernels (independent of luxel's kernels).
+
+Everything here is float64 brute force over all spheres, written from the textbook
+formulas rather than from the kernels' code.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def ray_spheres(o: np.ndarray, d: np.ndarray, c: np.ndarray, r: np.ndarray,
+                skip: np.ndarray | None = None, tmax: np.ndarray | float = np.inf):
+    """Brute-force nearest hit of R rays against N spheres.
+
+    o, d: (R, 3) origins and unit directions; c: (N, 3); r: (N,). A sphere counts with the
+    smallest root t >= 0 of |o + t d - c|^2 = r^2 (entry from outside, exit from inside).
+    Returns (index (R,) int64 with -1 for no hit, t (R,) float64).
+    """
+    o = np.asarray(o, np.float64)
+    d = np.asarray(d, np.float64)
+    c = np.asarray(c, np.float64)
+    r = np.asarray(r, np.float64)
+    idx = np.full(len(o), -1, np.int64)
+    best = np.broadcast_to(np.asarray(tmax, np.float64), (len(o),)).copy()
+    for start in range(0, len(o), 2048):
+        sl = slice(start, start + 2048)
+        oc = o[sl, None, :] - c[None, :, :]
+        b = np.einsum("rnk,rk->rn", oc, d[sl])
+        cc = np.einsum("rnk,rnk->rn", oc, oc) - r[None, :] ** 2
+        disc = b * b - cc
+        ok = disc >= 0
+        sq = np.sqrt(np.where(ok, disc, 0.0))
+        t0 = -b - sq
+        t1 = -b + sq
+        t = np.where(t0 >= 0, t0, np.where(t1 >= 0, t1, np.inf))
+        t = np.where(ok, t, np.inf)
+        if skip is not None:
+            sk = np.broadcast_to(np.asarray(skip), (len(o),))[sl]
+            rows = np.flatnonzero(sk >= 0)
+            t[rows, sk[rows]] = np.inf
+        j = np.argmin(t, axis=1)
+        tj = t[np.arange(len(j)), j]
+        better = tj < best[sl]
+        idx[sl] = np.where(better, j, idx[sl])
+        best[sl] = np.where(better, tj, best[sl])
+    best[idx < 0] = np.inf
+    return idx, best
+
+
+def render_phong(camera, centers, radii, colors, light, ka, kd, ks, shininess, shadows,
+                 background=(1.0, 1.0, 1.0)):
+    """Brute-force Phong (+ shadows) image (H, W, 3) float64 and hit buffer (H, W)."""
+    o, d = camera.rays()
+    h, w = camera.height, camera.width
+    o = o.reshape(-1, 3)
+    d = d.reshape(-1, 3)
+    idx, t = ray_spheres(o, d, centers, radii)
+    img = np.tile(np.asarray(background, np.float64), (len(o), 1))
+    hit = idx >= 0
+    p = o[hit] + t[hit, None] * d[hit]
+    n = (p - centers[idx[hit]]) / radii[idx[hit], None]
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    l = np.asarray(light, np.float64)
+    ndotl = n @ l
+    lit = ndotl > 0
+    if shadows:
+        sidx, _ = ray_spheres(p, np.broadcast_to(l, p.shape), centers, radii, skip=idx[hit])
+        lit &= sidx < 0
+    refl = 2 * ndotl[:, None] * n - l
+    rv = np.maximum(-(refl * d[hit]).sum(axis=1), 0.0)
+    spec = np.where(lit, ks * rv**shininess, 0.0)
+    diff = np.where(lit, ndotl, 0.0)
+    img[hit] = colors[idx[hit]] * (ka + kd * diff)[:, None] + spec[:, None]
+    return img.reshape(h, w, 3), idx.reshape(h, w)
