@@ -36,7 +36,8 @@ def _frames_of(path: Path, name: str, a: np.ndarray, per_frame_ndim: int, t: int
 def read_npz(path: Path, *, radius: float | None = None, radii: RadiiMap = None) -> Scene:
     """Read a ``.npz`` archive (see the module docstring)."""
     try:
-        with np.load(path, allow_pickle=False) as z:
+        # our own handle: np.load(path) leaks its file when a truncated archive fails to open
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
             if not isinstance(z, np.lib.npyio.NpzFile):
                 raise ReadError(path, "not a .npz archive (a single array: use format='npy')")
             arrays = {k: z[k] for k in z.files}
