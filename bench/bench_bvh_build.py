@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from luxel.accel._bvh import build_bvh, bvh_any_hit, bvh_closest_hit
-from luxel.accel._types import KIND_BVH, Accel, empty_grid_fields
+from luxel.accel._types import BVHAccel
 from luxel.config import max_threads, pjit, threads
 from luxel.scene.examples import cracked_block, gas
 
@@ -90,7 +90,7 @@ def best_of(fn, reps: int = 3) -> float:  # type: ignore[no-untyped-def]
     return min(ts)
 
 
-def trace(acc: Accel, w: int = 512, h: int = 512, reps: int = 3) -> tuple[float, ...]:
+def trace(acc: BVHAccel, w: int = 512, h: int = 512, reps: int = 3) -> tuple[float, ...]:
     """(Mrays/s closest 1T, Mrays/s any 1T, Mrays/s closest all threads, hit fraction, lit fraction)."""
     eye, fwd, right, up = camera(acc.centers)
     th = math.tan(math.radians(30.0) / 2)
@@ -148,7 +148,7 @@ def main() -> None:
 
             t_build = best_of(run)
             assert out is not None
-            acc = Accel(KIND_BVH, c, r, *empty_grid_fields(), *out)
+            acc = BVHAccel(c, r, *out)
             mc, ma, mcn, fh, fl = trace(acc)
             print(f"{name:<26} {n:>9} {t_build:>8.3f} {t_sort:>9.3f} {t_build / t_sort:>6.2f} "
                   f"{len(out[2]):>8} {mc:>15.2f} {ma:>11.2f} {mcn:>10.2f} {fh:>5.2f} {fl:>5.2f}")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from luxel.accel._bvh import build_bvh, bvh_any_hit, bvh_closest_hit
-from luxel.accel._types import KIND_BVH, Accel, empty_grid_fields
+from luxel.accel._types import BVHAccel
 from luxel.config import njit
 from luxel.scene.examples import cracked_block, cube4, gas
 
@@ -75,14 +75,14 @@ def _any_batch(acc, o, d, tmax, skip):  # type: ignore[no-untyped-def]
     return out
 
 
-def make_acc(centers: np.ndarray, radii: np.ndarray, leaf_size: int = 4) -> Accel:
+def make_acc(centers: np.ndarray, radii: np.ndarray, leaf_size: int = 4) -> BVHAccel:
     centers = np.ascontiguousarray(centers, np.float32)
     radii = np.ascontiguousarray(radii, np.float32)
-    return Accel(KIND_BVH, centers, radii, *empty_grid_fields(),
+    return BVHAccel(centers, radii,
                  *build_bvh(centers, radii, leaf_size))
 
 
-def query(acc: Accel, o, d, tmax=np.inf, skip=-1):  # type: ignore[no-untyped-def]
+def query(acc: BVHAccel, o, d, tmax=np.inf, skip=-1):  # type: ignore[no-untyped-def]
     o = np.ascontiguousarray(o, np.float64)
     d = np.ascontiguousarray(d, np.float64)
     R = o.shape[0]
@@ -93,7 +93,7 @@ def query(acc: Accel, o, d, tmax=np.inf, skip=-1):  # type: ignore[no-untyped-de
     return idx, t, anyh
 
 
-def check(acc: Accel, o, d, tmax=np.inf, skip=-1) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
+def check(acc: BVHAccel, o, d, tmax=np.inf, skip=-1) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
     """Compare closest_hit and any_hit with the oracle on all rays; returns (idx, t)."""
     idx, t, anyh = query(acc, o, d, tmax, skip)
     bidx, bt, tall = brute(acc.centers, acc.radii, o, d, tmax, skip)

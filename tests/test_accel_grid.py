@@ -7,7 +7,7 @@ from luxel import accel
 from luxel.scene import examples
 from tests.naive import ray_spheres
 
-KINDS = ["grid"]
+KINDS = ["grid", "bvh"]
 
 
 def _unit(v):

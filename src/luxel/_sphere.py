@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .config import njit
 
 INF = math.inf
@@ -25,9 +27,12 @@ def ray_sphere(cx: float, cy: float, cz: float, r: float,
     numerically stable form of Hearn & Baker / Ray Tracing Gems ch. 7: the discriminant is
     computed from the perpendicular distance, and the near root as c / (-b + sqrt(disc)).
     """
-    ocx = ox - cx
-    ocy = oy - cy
-    ocz = oz - cz
+    # Promote to float64 first: callers pass float32 scene data, and r * r in float32
+    # loses ~1e-7 relative precision, visible on grazing rays.
+    r = np.float64(r)
+    ocx = ox - np.float64(cx)
+    ocy = oy - np.float64(cy)
+    ocz = oz - np.float64(cz)
     b = ocx * dx + ocy * dy + ocz * dz
     px = ocx - b * dx
     py = ocy - b * dy

@@ -10,20 +10,51 @@ place decides the flags:
   traversal kernels rely on ``inf`` for "no hit" and validation relies on ``isnan``.
 * ``nogil=True`` so kernels can also be driven from Python threads.
 
-Set ``LUXEL_NUMBA_CACHE=0`` to disable the on-disk cache while debugging.
+The cache lives in ``$XDG_CACHE_HOME/luxel/numba/<hash>`` (default ``~/.cache``), where the
+hash covers every source file of the package. numba invalidates a cached kernel only when
+*its own* file changes, not when a kernel it inlines from another file does; keying the
+whole cache on all sources makes a stale kernel impossible after any edit or upgrade. Set
+``LUXEL_NUMBA_CACHE=0`` to disable the on-disk cache, or ``NUMBA_CACHE_DIR`` to choose the
+folder yourself (then stale caches are your responsibility).
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 from collections.abc import Iterator
 from functools import partial
+from pathlib import Path
 
 import numba
 
 FASTMATH: frozenset[str] = frozenset({"nsz", "arcp", "contract", "afn"})
 _CACHE = os.environ.get("LUXEL_NUMBA_CACHE", "1") != "0"
+
+
+def _source_hash() -> str:
+    """Short hash of every .py file of the luxel package (names and contents)."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha1(numba.__version__.encode())
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path | None:
+    """Folder of the on-disk kernel cache (None when caching is off)."""
+    if not _CACHE:
+        return None
+    if numba.config.CACHE_DIR:
+        return Path(numba.config.CACHE_DIR)
+    return None
+
+
+if _CACHE and not os.environ.get("NUMBA_CACHE_DIR"):
+    _base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "luxel" / "numba"
+    numba.config.CACHE_DIR = str(_base / _source_hash())
 
 #: Decorator for serial kernels.
 njit = partial(numba.njit, cache=_CACHE, nogil=True, fastmath=set(FASTMATH))

@@ -144,7 +144,7 @@ def _split_hierarchy(keys: np.ndarray, leaf_size: int,
     """Top-down Morton split of the sorted ``keys`` (N,) into nodes; returns the node count.
 
     Fills ``b_left``/``b_count`` (each of length >= 2N - 1) as documented in
-    :class:`~luxel.accel._types.Accel`; leaf items are positions in the sorted order.
+    :class:`~luxel.accel._types.BVHAccel`; leaf items are positions in the sorted order.
     Only the code bits of ``keys`` matter for the split: ties in code are split at the middle,
     and since the low bits of a key are the sphere index, keys are all distinct.
     """
@@ -293,7 +293,7 @@ def build_bvh(centers: np.ndarray, radii: np.ndarray, leaf_size: int = 4
     -------
     (b_lo, b_hi, b_left, b_count, b_items)
         f32 (K, 3), f32 (K, 3), i32 (K,), i32 (K,), i32 (N,): the BVH fields of
-        :class:`~luxel.accel._types.Accel`; node 0 is the root, K <= 2N - 1.
+        :class:`~luxel.accel._types.BVHAccel`; node 0 is the root, K <= 2N - 1.
     """
     centers = np.ascontiguousarray(centers, dtype=np.float32)
     radii = np.ascontiguousarray(radii, dtype=np.float32)
@@ -332,7 +332,7 @@ def bvh_closest_hit(acc, ox: float, oy: float, oz: float, dx: float, dy: float, 
                     tmax: float, skip: int) -> tuple[int, float]:  # type: ignore[no-untyped-def]
     """Nearest sphere hit by the ray o + t d with 0 <= t < tmax, ignoring sphere ``skip``.
 
-    ``acc`` is an :class:`~luxel.accel._types.Accel` with ``kind == KIND_BVH``; ``d`` must be
+    ``acc`` is an :class:`~luxel.accel._types.BVHAccel`; ``d`` must be
     unit length; ``skip`` is a sphere index or -1. Returns (sphere index or -1, t or inf),
     t in world units along d. Spheres containing the origin are hit at their exit point
     (see :func:`luxel._sphere.ray_sphere`). Allocates nothing (the stack is an alloca).
@@ -447,7 +447,7 @@ def bvh_closest_hit(acc, ox: float, oy: float, oz: float, dx: float, dy: float, 
 def bvh_any_hit(acc, ox: float, oy: float, oz: float, dx: float, dy: float, dz: float,
                 tmax: float, skip: int) -> bool:  # type: ignore[no-untyped-def]
     """Whether the ray o + t d (d unit length) hits any sphere other than ``skip`` with
-    0 <= t < tmax. ``acc``: an :class:`~luxel.accel._types.Accel` with ``kind == KIND_BVH``.
+    0 <= t < tmax. ``acc``: an :class:`~luxel.accel._types.BVHAccel`.
     Returns at the first hit found; allocates nothing."""
     b_lo = acc.b_lo
     b_hi = acc.b_hi

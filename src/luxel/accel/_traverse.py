@@ -16,7 +16,7 @@ from numba.extending import overload
 
 from ..config import FASTMATH, _CACHE, pjit
 from ._grid import grid_query
-from ._types import Accel, BVHAccel, GridAccel
+from ._types import BVHAccel, GridAccel
 
 INF = math.inf
 _JIT = {"cache": _CACHE, "fastmath": set(FASTMATH), "nogil": True}
@@ -39,7 +39,7 @@ def _kind(acc) -> str:
     cls = getattr(acc, "instance_class", None)
     if cls is GridAccel:
         return "grid"
-    if cls is BVHAccel or cls is Accel:
+    if cls is BVHAccel:
         return "bvh"
     raise numba.errors.TypingError(f"not an acceleration structure: {acc}")
 

@@ -52,15 +52,17 @@ class Phong:
                              camera frame, so the lighting follows the view; "world": world axes
     ==============  =======  ==============================================================
 
-    The default light (-0.35, 0.55, 0.75) in camera space comes from the upper left, in front
-    of the scene, so shadows fall down and to the right of the particles that cast them.
+    The default light (-0.1, 0.5, 0.85) in camera space comes from above and slightly left
+    of the viewer: for the usual three-quarter view of a block all three visible faces are
+    lit (n.l = 0.85, 0.47, 0.23 for the fitted default view), so the shape reads at once,
+    and shadows fall downward into cracks and pores, where the paper's comparison happens.
     """
 
     ambient: float = 0.25
     diffuse: float = 0.75
     specular: float = 0.25
     shininess: float = 40.0
-    light: tuple[float, float, float] = (-0.35, 0.55, 0.75)
+    light: tuple[float, float, float] = (-0.1, 0.5, 0.85)
     light_space: str = "camera"
 
     def __post_init__(self) -> None:
