@@ -17,7 +17,7 @@ from ._types import BVHAccel, GridAccel
 
 AccelType = GridAccel | BVHAccel
 
-__all__ = ["GridAccel", "BVHAccel", "AccelType", "build", "closest_hit", "any_hit",
+__all__ = ["GridAccel", "BVHAccel", "AccelType", "build", "grid_crowding", "MAX_GRID_CROWDING", "closest_hit", "any_hit",
            "closest_hit_many", "any_hit_many"]
 
 
@@ -31,6 +31,19 @@ def _arrays(obj, radii):
     return p, r
 
 
+#: ``build(kind="auto")`` switches from the grid to the BVH when a sphere's cell holds more
+#: than this many references on average (clustered data: most cells empty, a few crowded).
+#: Dense packings give ~8, uniform gases ~4; see docs/accel.md for the measurements.
+MAX_GRID_CROWDING = 24.0
+
+
+def grid_crowding(grid: GridAccel) -> float:
+    """Mean number of references in the cell of a random reference: sum(c^2) / sum(c) over cells."""
+    c = np.diff(grid.g_start).astype(np.float64)
+    total = c.sum()
+    return float((c * c).sum() / total) if total else 0.0
+
+
 def build(scene: Frame | Scene | npt.ArrayLike, radii: float | npt.ArrayLike = 1.0,
           kind: str = "auto") -> GridAccel | BVHAccel:
     """Build an acceleration structure over the spheres of a frame.
@@ -40,20 +53,22 @@ def build(scene: Frame | Scene | npt.ArrayLike, radii: float | npt.ArrayLike = 1
     scene : Frame, Scene (frame 0 is used) or (N, 3) array of centres
     radii : float or (N,) — only used when ``scene`` is an array
     kind : "auto", "grid" or "bvh"
-        "auto" picks the grid when the spheres fill their box evenly (dense packings,
-        gases) and the BVH when they are clustered (see docs/accel.md for measurements).
+        "auto" builds the grid and keeps it unless its cells are crowded
+        (:func:`grid_crowding` > :data:`MAX_GRID_CROWDING`, i.e. clustered data), then
+        builds the BVH. The grid traces 2-2.5x more rays per second than the BVH on dense
+        packings and gases; the BVH is robust to any distribution.
 
     Returns
     -------
     GridAccel or BVHAccel
     """
     centers, r = _arrays(scene, radii)
-    if kind == "auto":
-        kind = "grid"
-    if kind == "grid":
-        return GridAccel(centers, r, *build_grid(centers, r))
-    if kind == "bvh":
-        from ._bvh import build_bvh
+    if kind not in ("auto", "grid", "bvh"):
+        raise ValueError(f"unknown acceleration structure {kind!r} (use 'auto', 'grid' or 'bvh')")
+    if kind in ("auto", "grid"):
+        grid = GridAccel(centers, r, *build_grid(centers, r))
+        if kind == "grid" or grid_crowding(grid) <= MAX_GRID_CROWDING:
+            return grid
+    from ._bvh import build_bvh
 
-        return BVHAccel(centers, r, *build_bvh(centers, r))
-    raise ValueError(f"unknown acceleration structure {kind!r} (use 'auto', 'grid' or 'bvh')")
+    return BVHAccel(centers, r, *build_bvh(centers, r))

@@ -149,7 +149,7 @@ def _slab(lo, hi, o, d, t0, t1):
     return max(t0, ta), min(t1, tb)
 
 
-@njit
+@njit(inline="always")
 def grid_query(acc, ox, oy, oz, dx, dy, dz, tmax, skip, any_hit):
     """Walk the grid along the ray; return (index, t) of the nearest hit in [0, tmax).
 
@@ -176,14 +176,21 @@ def grid_query(acc, ox, oy, oz, dx, dy, dz, tmax, skip, any_hit):
     while True:
         ci = cx + nx * (cy + ny * cz)
         for k in range(start[ci], start[ci + 1]):
-            sx_ = sph[k, 0]
-            sy_ = sph[k, 1]
-            sz_ = sph[k, 2]
-            r = sph[k, 3]
-            # Cheap rejection before the exact test: the sphere lies wholly beyond the best
-            # hit, or the ray's line misses it (b^2 - c < 0, exact test repeats it stably).
-            b = (sx_ - ox) * dx + (sy_ - oy) * dy + (sz_ - oz) * dz
+            sx_ = np.float64(sph[k, 0])
+            sy_ = np.float64(sph[k, 1])
+            sz_ = np.float64(sph[k, 2])
+            r = np.float64(sph[k, 3])
+            # Cheap rejections before the exact (stable) test, which only the few survivors
+            # pay for: the sphere lies wholly beyond the best hit, or the ray's line clearly
+            # misses it (b^2 - c < 0 with a margin for the cancellation in b^2 - c).
+            qx = sx_ - ox
+            qy = sy_ - oy
+            qz = sz_ - oz
+            b = qx * dx + qy * dy + qz * dz
             if b - r >= best:
+                continue
+            bb = b * b
+            if bb - (qx * qx + qy * qy + qz * qz - r * r) < -1e-9 * (bb + 1.0):
                 continue
             t = ray_sphere(sx_, sy_, sz_, r, ox, oy, oz, dx, dy, dz)
             if t < best:

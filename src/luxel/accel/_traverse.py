@@ -44,7 +44,7 @@ def _kind(acc) -> str:
     raise numba.errors.TypingError(f"not an acceleration structure: {acc}")
 
 
-@overload(closest_hit, jit_options=_JIT)
+@overload(closest_hit, jit_options=_JIT, inline="always")
 def _closest_hit_impl(acc, ox, oy, oz, dx, dy, dz, tmax, skip):
     if _kind(acc) == "grid":
         def impl(acc, ox, oy, oz, dx, dy, dz, tmax, skip):
@@ -57,7 +57,7 @@ def _closest_hit_impl(acc, ox, oy, oz, dx, dy, dz, tmax, skip):
     return impl_bvh
 
 
-@overload(any_hit, jit_options=_JIT)
+@overload(any_hit, jit_options=_JIT, inline="always")
 def _any_hit_impl(acc, ox, oy, oz, dx, dy, dz, tmax, skip):
     if _kind(acc) == "grid":
         def impl(acc, ox, oy, oz, dx, dy, dz, tmax, skip):

@@ -25,7 +25,8 @@ from ..config import get_threads, njit
 from ..config import threads as _threads
 from ..errors import RenderError
 from ..scene import Frame, Scene
-from ._raycast import SHADE_PHONG, SHADE_PHONG_SHADOWS, band_order, render_kernel
+from ._raycast import (SHADE_PHONG, SHADE_PHONG_SHADOWS, band_order, box_downsample,
+                       phong_kernel, visibility_kernel)
 from .camera import Camera
 from .colors import resolve_colors, srgb_to_linear
 from .image import to_srgb8, write_npy, write_png
@@ -124,6 +125,7 @@ def render(
     accel: _accel.AccelType | None = None,
     threads: int | None = None,
     return_hits: bool = False,
+    out: np.ndarray | None = None,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Render one frame with a CPU ray caster.
 
@@ -141,7 +143,9 @@ def render(
     supersample : int s >= 1 — s x s rays per pixel on a regular sub-grid, box-filtered
     accel : a prebuilt :class:`luxel.accel.Accel` for this frame (else built and cached)
     threads : threads to use (default: the current setting, all cores unless changed)
-    return_hits : also return the (H, W) int32 index of the particle at each pixel centre
+    return_hits : also return the (H, W) int32 index of the particle seen by each pixel's
+        central sample
+    out : optional (H, W, 3) float32 C-contiguous array to render into (and return)
 
     Returns
     -------
@@ -171,10 +175,25 @@ def render(
         raise RenderError(f"the camera eye {camera.eye} is inside particle {inside}")
     params = np.array([ph.ambient, ph.diffuse, ph.specular, ph.shininess], np.float64)
     light = ph.world_light(camera)
-    image = np.empty((camera.height, camera.width, 3), np.float32)
-    hits = np.empty((camera.height, camera.width), np.int32)
+    raster = camera.raster()
+    hs, ws = camera.height * ss, camera.width * ss
+    if out is not None:
+        if out.shape != (camera.height, camera.width, 3) or out.dtype != np.float32 \
+                or not out.flags.c_contiguous:
+            raise RenderError(f"out must be a C-contiguous float32 array of shape "
+                              f"{(camera.height, camera.width, 3)}")
+        image = out
+    else:
+        image = np.empty((camera.height, camera.width, 3), np.float32)
     with _threads(threads if threads is not None else get_threads()) as nt:
-        bands = band_order(camera.height, nt)
-        render_kernel(acc, camera.raster(), cols, bg, SHADINGS[shading], params, light, ss,
-                      bands, 4, image, hits)
+        bands = band_order(hs, nt)
+        hits = np.empty((hs, ws), np.int32)
+        depth = np.empty((hs, ws), np.float64)
+        visibility_kernel(acc, raster, bands, 4, hits, depth)
+        shaded = image if ss == 1 else np.empty((hs, ws, 3), np.float32)
+        phong_kernel(acc, raster, hits, depth, cols, bg, SHADINGS[shading], params, light,
+                     bands, 4, shaded)
+        if ss > 1:
+            box_downsample(shaded, ss, image)
+            hits = np.ascontiguousarray(hits[ss // 2::ss, ss // 2::ss])
     return (image, hits) if return_hits else image

@@ -12,6 +12,22 @@ from ..config import njit
 
 
 @njit
+def _pow(x, e):
+    """x ** e for 0 < x <= 1; exponentiation by squaring when e is a whole number < 1024
+    (the usual case, several times cheaper than the libm pow call)."""
+    n = int(e)
+    if n != e or n >= 1024:
+        return x ** e
+    result = 1.0
+    while n > 0:
+        if n & 1:
+            result *= x
+        x *= x
+        n >>= 1
+    return result
+
+
+@njit
 def phong(acc, i, px, py, pz, nx, ny, nz, vx, vy, vz, lx, ly, lz,
           ka, kd, ks, shininess, shadows, base_r, base_g, base_b):
     """Linear RGB of sphere ``i`` at point p with unit normal n, seen along -v, lit from l.
@@ -37,6 +53,6 @@ def phong(acc, i, px, py, pz, nx, ny, nz, vx, vy, vz, lx, ly, lz,
             rz = 2.0 * ndotl * nz - lz
             rv = -(rx * vx + ry * vy + rz * vz)
             if rv > 0.0:
-                spec = ks * rv ** shininess
+                spec = ks * _pow(rv, shininess)
     s = ka + kd * diff
     return base_r * s + spec, base_g * s + spec, base_b * s + spec

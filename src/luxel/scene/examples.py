@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import SceneError
 from ._scene import Frame, Scene
 
-__all__ = ["cube4", "cube4_hollow", "cube4_inserted", "cracked_block", "gas"]
+__all__ = ["cube4", "cube4_hollow", "cube4_inserted", "cracked_block", "gas", "clusters"]
 
 
 def _lattice(nx: int, ny: int, nz: int, spacing: float = 2.0) -> np.ndarray:
@@ -145,3 +145,25 @@ def gas(n: int = 10_000, volume_fraction: float = 0.1, seed: int = 0,
               where=f"gas({n}, {volume_fraction}, seed={seed})"),
         source=f"gas({n},{volume_fraction})",
     )
+
+
+def clusters(n: int = 100_000, k: int = 12, spread: float = 4.0, box: float = 2000.0,
+             seed: int = 0) -> Scene:
+    """``n`` unit spheres in ``k`` Gaussian clusters scattered in a cube of side ``box``, plus 1%
+    of the particles spread uniformly: strongly clustered data, as in cosmology or
+    nucleation, where a uniform grid is mostly empty. The clusters' standard deviation is
+    ``spread * (n / k) ** (1/6)`` radii (so their density does not depend on their size).
+    Attribute ``cluster`` (N,): the cluster index, -1 for the uniform background.
+    """
+    if int(n) < 1 or int(k) < 1:
+        raise SceneError(f"clusters: n and k must be >= 1, got n={n}, k={k}")
+    rng = np.random.default_rng(seed)
+    n = int(n)
+    nbg = n // 100
+    centres = rng.uniform(-box / 2, box / 2, size=(int(k), 3))
+    which = rng.integers(0, int(k), n - nbg)
+    p = centres[which] + rng.normal(scale=spread, size=(n - nbg, 3)) * np.cbrt((n - nbg) / k) ** 0.5
+    p = np.concatenate([p, rng.uniform(-box / 2, box / 2, size=(nbg, 3))])
+    label = np.concatenate([which, np.full(nbg, -1)]).astype(np.float32)
+    return Scene(Frame(p, 1.0, attributes={"cluster": label},
+                       where=f"clusters({n}, {k}, seed={seed})"), source=f"clusters({n},{k})")
