@@ -1,0 +1,25 @@
+"""The luxel store: a Zarr v3 directory store with the scene, raw PLTs and compressed
+representations of every frame, with the parameters and versions that made them.
+
+>>> import luxel.store as ls                                   # doctest: +SKIP
+>>> st = ls.create("out.zarr", luxel.examples.gas(1000))       # doctest: +SKIP
+>>> w = st.begin_bake(0, {"model": "ao", "samples": 49}, n=1000, res=16)  # doctest: +SKIP
+>>> for k in w.pending():                                      # doctest: +SKIP
+...     w.write_chunk(k, textures_of(*w.chunk_range(k)))
+>>> w.finish()                                                 # doctest: +SKIP
+>>> textures, params = ls.open("out.zarr").plts(0)             # doctest: +SKIP
+
+API
+---
+:func:`create` (path, scene) -> :class:`Store`; :func:`open` (path, mode) -> :class:`Store`;
+``Store.scene`` (lazy), ``Store.n_frames``, ``Store.frame_n(k)``, ``Store.plts(k)``,
+``Store.begin_bake(...)`` -> :class:`BakeWriter`, ``Store.write_rep`` / ``read_rep`` /
+``reps``, ``Store.info()``. Every error is a :class:`StoreError` (a LuxelError and a
+ValueError) naming the store path and frame. The layout is in ``docs/store.md``.
+"""
+
+from ._bake import BakeWriter
+from ._schema import PLT_DTYPES, STORE_VERSION, StoreError
+from ._store import Store, create, open
+
+__all__ = ["BakeWriter", "PLT_DTYPES", "STORE_VERSION", "Store", "StoreError", "create", "open"]
