@@ -41,7 +41,9 @@ def write_array(group: zarr.Group, name: str, data: np.ndarray, rows: int = ROWS
     if data.dtype.kind in "OV":
         raise StoreError(f"array {name!r} has dtype {data.dtype}, which a zarr store cannot hold")
     if data.dtype.kind == "U":
-        # Variable-length UTF-8 has a Zarr v3 spec; fixed-width numpy unicode does not.
+        # Variable-length UTF-8 has a Zarr v3 spec; fixed-width numpy unicode does not. The
+        # numpy dtype is kept so that reading gives back the same array.
+        attributes = dict(attributes or {}, numpy_dtype=data.dtype.str)
         data = data.astype(np.dtypes.StringDType())
     shape = data.shape
     if data.ndim == 0:
@@ -100,9 +102,12 @@ def read_frame(group: zarr.Group, where: str) -> Frame:
         if ATTRIBUTES in group:
             ag = group[ATTRIBUTES]
             for key, name in dict(ag.attrs.get("names", {})).items():
-                a = ag[key][...]
-                # Give back the fixed-width unicode arrays that readers produce.
-                attributes[str(name)] = a.astype(str) if a.dtype.kind == "T" else a
+                za = ag[key]
+                a = za[...]
+                if a.dtype.kind == "T":  # back to the fixed-width unicode that was written
+                    nd = za.attrs.get("numpy_dtype")
+                    a = a.astype(nd) if nd else np.array(a.tolist(), dtype=str).reshape(a.shape)
+                attributes[str(name)] = a
     except StoreError:
         raise
     except KeyError as exc:
