@@ -1,0 +1,25 @@
+"""Texture compression (paper 4.2): cull black textures, vector quantisation, PCA.
+
+Each function takes ``(N, res, res)`` float32 T values and returns a representation with
+``decode() -> (N, res, res) float32``, ``nbytes`` (everything needed to decode),
+``metrics`` (:class:`Metrics`, measured against the input), ``params`` and a
+``to_arrays()`` / ``from_arrays()`` round trip for the store.
+
+:func:`cull`   drop all-zero textures (lossless) -> :class:`Culled`
+:func:`vq`     codebook + index by Ward PNN, ``method='exact'`` or ``'fast'`` -> :class:`VQ`
+:func:`pca`    mean + K basis textures + float16/uint8 coefficients -> :class:`PCA`
+:mod:`luxel.compress.synthetic`  seeded synthetic textures for tests and benchmarks
+
+PSNR uses peak 1.0 (T = 1 is level 255 of 8-bit storage); ratios compare with raw uint8
+storage (res^2 bytes per particle).
+"""
+
+from __future__ import annotations
+
+from ._common import CompressError
+from .cull import Culled, cull
+from .metrics import Metrics
+from .pca import PCA, pca
+from .vq import VQ, vq
+
+__all__ = ["CompressError", "Culled", "Metrics", "PCA", "VQ", "cull", "pca", "vq"]

@@ -1,0 +1,185 @@
+"""numba kernels of the exact pairwise nearest neighbour (PNN) clustering with Ward's cost.
+
+The algorithm is the fast exact PNN of Franti, Kaukoranta, Shen and Chang (2000):
+
+* every cluster keeps a pointer ``nn`` to its nearest neighbour and the merge cost
+  ``cost`` = n_a n_b / (n_a + n_b) ||c_a - c_b||^2 to it;
+* each step merges the pair with the least cost (a linear scan of ``cost``) into the
+  smaller slot; only the clusters whose pointer was a or b (and the merged one) are
+  searched again. That is exact because Ward's cost is *reducible*: when (a, b) is the
+  global minimum, cost(j, a+b) >= min(cost(j, a), cost(j, b)) >= cost[j] for every other
+  j, so the merged cluster can never become strictly nearer to a j that did not point at
+  a or b (ties aside) and all other distances are unchanged;
+* partial distortion search: a distance sum is abandoned as soon as it exceeds
+  best / w (w the Ward weight of the pair), checked every 8 dimensions. The callers rotate
+  the vectors into their principal axes first (an orthonormal change of basis, so every
+  distance is unchanged up to rounding), which puts most of the distance in the first
+  dimensions and makes the abort come early.
+
+Slots are stable identities: a cluster lives in the slot of its smallest member (merging
+keeps the smaller slot), so merge sequences can be compared with a naive implementation.
+Vectors are float64 (centroids are running means; float32 would drift over 10^4 merges).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import prange
+
+from ..config import njit, pjit
+
+_BLOCK = 8  # dimensions summed between partial-distortion checks
+
+
+@njit
+def _search(X, n, ids, m, i):
+    """(cost, j): Ward-nearest active cluster to slot i among ids[:m] (j = -1 if none).
+
+    Ties go to the smaller slot, as in a naive scan of pairs in index order.
+    """
+    d = X.shape[1]
+    best = np.inf
+    bj = -1
+    ni = n[i]
+    for t in range(m):
+        j = ids[t]
+        if j == i:
+            continue
+        w = ni * n[j] / (ni + n[j])
+        lim = best / w
+        s = 0.0
+        k = 0
+        while k < d:
+            ke = min(k + _BLOCK, d)
+            for q in range(k, ke):
+                diff = X[i, q] - X[j, q]
+                s += diff * diff
+            if s > lim:
+                break
+            k = ke
+        if k < d:
+            continue
+        c = s * w
+        if c < best or (c == best and j < bj):
+            best = c
+            bj = j
+    return best, bj
+
+
+@njit
+def _init_serial(X, n, ids, nn, cost):
+    m = len(ids)
+    for t in range(m):
+        i = ids[t]
+        cost[i], nn[i] = _search(X, n, ids, m, i)
+
+
+@pjit
+def _init_parallel(X, n, ids, nn, cost):
+    m = len(ids)
+    for t in prange(m):
+        i = ids[t]
+        c, j = _search(X, n, ids, m, i)
+        cost[i] = c
+        nn[i] = j
+
+
+@njit
+def _merge_loop(X, n, nn, cost, kmin, max_sse):
+    """Merge down to ``kmin`` clusters or until the next merge would push the total
+    squared error above ``max_sse``. X (N, d) float64 and n (N,) float64 are updated in
+    place (centroids and sizes per slot). Returns (merges (S, 2) int64 [kept, removed],
+    costs (S,) float64) in merge order.
+    """
+    N = X.shape[0]
+    d = X.shape[1]
+    ids = np.arange(N)
+    pos = np.arange(N)
+    m = N
+    S = max(N - kmin, 0)
+    merges = np.empty((S, 2), dtype=np.int64)
+    mcost = np.empty(S, dtype=np.float64)
+    sse = 0.0
+    step = 0
+    while m > kmin:
+        a = -1
+        best = np.inf
+        for t in range(m):
+            i = ids[t]
+            c = cost[i]
+            if c < best or (c == best and i < a):
+                best = c
+                a = i
+        if a < 0 or sse + best > max_sse:
+            break
+        b = nn[a]
+        if a > b:
+            a, b = b, a
+        na = n[a]
+        nb = n[b]
+        for q in range(d):
+            X[a, q] = (na * X[a, q] + nb * X[b, q]) / (na + nb)
+        n[a] = na + nb
+        p = pos[b]
+        last = ids[m - 1]
+        ids[p] = last
+        pos[last] = p
+        m -= 1
+        cost[b] = np.inf
+        merges[step, 0] = a
+        merges[step, 1] = b
+        mcost[step] = best
+        sse += best
+        step += 1
+        for t in range(m):
+            j = ids[t]
+            if j == a or nn[j] == a or nn[j] == b:
+                cost[j], nn[j] = _search(X, n, ids, m, j)
+    return merges[:step], mcost[:step]
+
+
+def pnn(X: np.ndarray, n: np.ndarray, kmin: int, max_sse: float = np.inf,
+        parallel: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Exact Ward PNN of weighted points ``X`` (N, d) float64 with weights ``n`` (N,).
+
+    ``X`` and ``n`` are consumed (overwritten with slot centroids and sizes).
+    Returns (merges (S, 2) int64 [kept slot, removed slot], costs (S,) float64).
+    """
+    N = X.shape[0]
+    ids = np.arange(N)
+    nn = np.full(N, -1, dtype=np.int64)
+    cost = np.full(N, np.inf)
+    (_init_parallel if parallel else _init_serial)(X, n, ids, nn, cost)
+    return _merge_loop(X, n, nn, cost, int(kmin), float(max_sse))
+
+
+@njit
+def _labels(N, merges):
+    """(N,) int64 cluster label 0..K-1 of each point after replaying ``merges``; labels
+    are numbered by their smallest member."""
+    parent = np.arange(N)
+    for s in range(merges.shape[0]):
+        parent[merges[s, 1]] = merges[s, 0]
+    lab = np.empty(N, dtype=np.int64)
+    root_label = np.full(N, -1, dtype=np.int64)
+    k = 0
+    for i in range(N):
+        r = i
+        while parent[r] != r:
+            r = parent[r]
+        # path compression keeps the replay linear on long chains
+        j = i
+        while parent[j] != r:
+            nxt = parent[j]
+            parent[j] = r
+            j = nxt
+        if root_label[r] < 0:
+            root_label[r] = k
+            k += 1
+        lab[i] = root_label[r]
+    return lab
+
+
+def labels_from_merges(N: int, merges: np.ndarray) -> np.ndarray:
+    """(N,) int64 labels 0..K-1 after replaying ``merges`` (S, 2) on N singleton slots."""
+    return _labels(int(N), np.ascontiguousarray(merges, dtype=np.int64))

@@ -1,0 +1,222 @@
+"""Vector quantisation of textures: a codebook of K textures and one index per particle.
+
+Two encoders build the codebook by Ward's pairwise nearest neighbour clustering
+(paper 4.2): ``method='exact'`` is the fast exact PNN (:mod:`._pnn`), ``method='fast'``
+runs exact PNN inside cells of a principal-direction tree with a global merge threshold
+(:mod:`._cells`). Both start from the distinct textures with their multiplicities (exact
+for Ward: duplicates merge first at zero cost) rotated into their principal axes
+(distances unchanged; the partial distortion search aborts sooner). All-zero textures
+get codeword 0, an exact zero, whenever there are any.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..config import njit
+from ._cells import cells_vq
+from ._common import CompressError, check_textures, zero_mask
+from ._pnn import labels_from_merges, pnn
+from .metrics import Metrics, measure
+from .pca import moments, principal_axes
+
+#: Default cell size of the fast method (textures per cell); measured in docs/compress.md.
+FAST_CELL = 4096
+
+
+@dataclass(frozen=True, eq=False)
+class VQ:
+    """Codebook and per-particle ``index`` (N,) uint16 (K <= 65536) or uint32.
+
+    ``codebook`` is (K, res, res) float32, or uint8 codes with ``scale`` (T = code *
+    scale; scale = max(1, largest codeword T) / 255, so textures on the 8-bit grid k/255
+    stay representable). Codeword 0 is all zeros when the input had black textures
+    (``zero_code``).
+    """
+
+    codebook: np.ndarray
+    index: np.ndarray
+    zero_code: bool = False
+    method: str = "exact"
+    scale: float | None = None
+    metrics: Metrics | None = field(default=None, compare=False)
+
+    @property
+    def n(self) -> int:
+        """Number of particles N."""
+        return len(self.index)
+
+    @property
+    def size(self) -> int:
+        """Codebook size K."""
+        return len(self.codebook)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes needed to decode: codebook plus index."""
+        return int(self.codebook.nbytes + self.index.nbytes + (4 if self.scale else 0))
+
+    @property
+    def params(self) -> dict[str, Any]:
+        """Parameters of the representation (JSON-friendly)."""
+        return {"kind": "vq", "size": self.size, "method": self.method, "n": self.n,
+                "zero_code": self.zero_code, "res": int(self.codebook.shape[-1]),
+                "codebook": str(self.codebook.dtype)}
+
+    def codebook_f32(self) -> np.ndarray:
+        """(K, res, res) float32 codewords (dequantised when stored as uint8)."""
+        if self.scale is None:
+            return self.codebook
+        return self.codebook.astype(np.float32) * np.float32(self.scale)
+
+    def decode(self) -> np.ndarray:
+        """(N, res, res) float32: the codeword of every particle."""
+        return self.codebook_f32()[self.index]
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Arrays that :meth:`from_arrays` turns back into this object."""
+        d = {"codebook": self.codebook, "index": self.index,
+             "zero_code": np.array(self.zero_code)}
+        if self.scale is not None:
+            d["scale"] = np.array(self.scale, dtype=np.float32)
+        return d
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], method: str = "exact") -> "VQ":
+        """Inverse of :meth:`to_arrays` (metrics are not stored there: ``None``)."""
+        scale = float(arrays["scale"]) if "scale" in arrays else None
+        return cls(codebook=np.asarray(arrays["codebook"]), index=np.asarray(arrays["index"]),
+                   zero_code=bool(arrays["zero_code"]), method=method, scale=scale)
+
+
+@njit
+def _centroids(u, w, lab, K):
+    """(K, D) float64 weighted means of the rows of u (U, D) by label."""
+    s = np.zeros((K, u.shape[1]))
+    tot = np.zeros(K)
+    for i in range(u.shape[0]):
+        k = lab[i]
+        tot[k] += w[i]
+        for q in range(u.shape[1]):
+            s[k, q] += w[i] * u[i, q]
+    for k in range(K):
+        for q in range(u.shape[1]):
+            s[k, q] /= tot[k]
+    return s
+
+
+def _target_size(n_all: int, size, ratio, max_distortion) -> int | None:
+    if size is not None and ratio is not None:
+        raise CompressError("give size or ratio, not both")
+    if size is None and ratio is None:
+        if max_distortion is None:
+            raise CompressError("give size, ratio or max_distortion")
+        return None
+    if ratio is not None:
+        if not np.isfinite(ratio) or ratio < 1:
+            raise CompressError(f"ratio must be >= 1 (textures per codeword), got {ratio!r}")
+        size = max(1, int(round(n_all / ratio)))
+    if not isinstance(size, (int, np.integer)) or size < 1:
+        raise CompressError(f"size must be a positive integer, got {size!r}")
+    if size > n_all:
+        raise CompressError(f"codebook size {size} exceeds the number of textures {n_all}")
+    return int(size)
+
+
+def vq(textures: np.ndarray, size: int | None = None, ratio: float | None = None,
+       method: str = "exact", seed: int = 0, max_distortion: float | None = None,
+       cell: int = FAST_CELL, codebook: str = "float32") -> VQ:
+    """Vector-quantise textures with Ward's PNN clustering.
+
+    Parameters
+    ----------
+    textures : (N, res, res) float
+        T values, not all zero.
+    size : int, optional
+        Codebook size K (codeword 0 = zeros included when there are black textures).
+    ratio : float, optional
+        Textures per codeword, K = round(N / ratio) (4 means a 4:1 codebook).
+    method : 'exact' | 'fast'
+        Exact fast PNN (about 15 s for 20k textures on 2 cores, O(N^2)), or PNN in cells
+        of ``cell`` textures with a global threshold (for 0.5M-1M textures).
+    seed : int
+        Unused (both methods are deterministic); kept for API stability.
+    max_distortion : float, optional
+        Stop merging before the MSE per texel (over all N) would exceed this; with
+        size/ratio, whichever comes first (measured before codebook quantisation).
+    cell : int
+        Cell size of the fast method (textures per cell, at most).
+    codebook : 'float32' | 'uint8'
+        Storage of the codewords; uint8 is what a raw store keeps per texel (then a 4:1
+        codebook is about 4:1 in bytes too).
+    """
+    del seed
+    x = check_textures(textures)
+    if method not in ("exact", "fast"):
+        raise CompressError(f"method must be 'exact' or 'fast', got {method!r}")
+    if max_distortion is not None and not (np.isfinite(max_distortion) and max_distortion >= 0):
+        raise CompressError(f"max_distortion must be finite and >= 0, got {max_distortion!r}")
+    if codebook not in ("float32", "uint8"):
+        raise CompressError(f"codebook must be 'float32' or 'uint8', got {codebook!r}")
+    if not isinstance(cell, (int, np.integer)) or cell < 2:
+        raise CompressError(f"cell must be an integer >= 2, got {cell!r}")
+    t0 = time.perf_counter()
+    N = len(x)
+    flat = x.reshape(N, -1)
+    K = _target_size(N, size, ratio, max_distortion)
+    zero = zero_mask(flat)
+    nz = np.flatnonzero(~zero)
+    if len(nz) == 0:
+        raise CompressError("all textures are black: nothing to quantise (use cull)")
+    has_zero = bool(zero.any())
+    # distinct non-zero textures with multiplicities (rows compared bytewise)
+    v = np.ascontiguousarray(flat[nz]).view(np.dtype((np.void, flat.shape[1] * 4))).ravel()
+    _, first, inv, cnt = np.unique(v, return_index=True, return_inverse=True,
+                                   return_counts=True)
+    u = flat[nz[first]]
+    U = len(u)
+    Kn = None
+    if K is not None:
+        Kn = K - int(has_zero)
+        if Kn < 1:
+            raise CompressError("size must be >= 2 when there are black textures "
+                                "(codeword 0 is reserved for them)")
+        if Kn > U:
+            raise CompressError(f"codebook size {K} exceeds the number of distinct "
+                                f"textures {U + int(has_zero)}")
+    D = flat.shape[1]
+    max_sse = np.inf if max_distortion is None else float(max_distortion) * N * D
+    w = cnt.astype(np.float64)
+    mean, cov, _ = moments(u, weights=w)
+    _, V = principal_axes(cov)
+    X = np.empty((U, D))
+    for s in range(0, U, 65536):
+        X[s:s + 65536] = (u[s:s + 65536].astype(np.float64) - mean) @ V
+    if method == "exact":
+        merges, _ = pnn(X, w.copy(), 1 if Kn is None else Kn, max_sse)
+        lab = labels_from_merges(U, merges)
+    else:
+        lab = cells_vq(X, w.copy(), Kn, max_sse, int(cell))
+    del X
+    k_found = int(lab.max()) + 1
+    cb = _centroids(u, w, lab, k_found).astype(np.float32)
+    K_all = k_found + int(has_zero)
+    book = np.zeros((K_all, D), dtype=np.float32)
+    book[int(has_zero):] = cb
+    scale = None
+    if codebook == "uint8":
+        scale = float(max(1.0, float(book.max()))) / 255.0
+        book = np.clip(np.rint(book / np.float32(scale)), 0, 255).astype(np.uint8)
+    dtype = np.uint16 if K_all <= 65536 else np.uint32
+    index = np.zeros(N, dtype=dtype)
+    index[nz] = (lab[inv.ravel()] + int(has_zero)).astype(dtype)
+    res = x.shape[-1]
+    rep = VQ(codebook=book.reshape(K_all, res, res), index=index, zero_code=has_zero,
+             method=method, scale=scale)
+    enc = time.perf_counter() - t0
+    object.__setattr__(rep, "metrics", measure(rep, x, enc))
+    return rep

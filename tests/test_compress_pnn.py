@@ -1,0 +1,101 @@
+"""Exact PNN kernel against a naive O(N^3) Ward PNN; Ward cost; monotone merge costs."""
+
+import numpy as np
+import pytest
+
+from luxel.compress._pnn import labels_from_merges, pnn
+
+
+def naive_pnn(X, kmin):
+    """Obviously correct Ward PNN: every step evaluates all pairs, merges the cheapest
+    (first in row-major order on ties) into the smaller slot. Returns (merges, costs)."""
+    C = {i: X[i].astype(np.float64) for i in range(len(X))}
+    n = {i: 1.0 for i in range(len(X))}
+    merges, costs = [], []
+    while len(C) > kmin:
+        ids = sorted(C)
+        P = np.array([C[i] for i in ids])
+        w = np.array([n[i] for i in ids])
+        d2 = ((P[:, None, :] - P[None, :, :]) ** 2).sum(-1)
+        cost = (w[:, None] * w[None, :] / (w[:, None] + w[None, :])) * d2
+        np.fill_diagonal(cost, np.inf)
+        f = int(np.argmin(cost))
+        a, b = ids[f // len(ids)], ids[f % len(ids)]
+        a, b = min(a, b), max(a, b)
+        merges.append((a, b))
+        costs.append(cost.flat[f])
+        C[a] = (n[a] * C[a] + n[b] * C[b]) / (n[a] + n[b])
+        n[a] += n[b]
+        del C[b], n[b]
+    return np.array(merges, dtype=np.int64).reshape(-1, 2), np.array(costs)
+
+
+def sse(X, lab):
+    """Total squared error of a partition of X around its cluster means."""
+    tot = 0.0
+    for k in np.unique(lab):
+        x = X[lab == k].astype(np.float64)
+        tot += ((x - x.mean(0)) ** 2).sum()
+    return tot
+
+
+def run(X, kmin, parallel=True):
+    return pnn(np.array(X, dtype=np.float64), np.ones(len(X)), kmin, parallel=parallel)
+
+
+@pytest.mark.parametrize("N,d,kmin,seed", [(50, 16, 1, 0), (120, 256, 10, 1),
+                                            (300, 8, 30, 2), (200, 32, 50, 3)])
+def test_same_merges_as_naive(N, d, kmin, seed):
+    X = np.random.default_rng(seed).random((N, d))
+    m1, c1 = run(X, kmin)
+    m2, c2 = naive_pnn(X, kmin)
+    np.testing.assert_array_equal(m1, m2)
+    np.testing.assert_allclose(c1, c2, rtol=1e-9, atol=1e-12)
+    lab = labels_from_merges(N, m1)
+    assert lab.max() + 1 == kmin
+    np.testing.assert_allclose(c1.sum(), sse(X, lab), rtol=1e-9)
+
+
+def test_duplicates_same_costs_and_distortion():
+    rng = np.random.default_rng(4)
+    base = rng.random((60, 12))
+    X = base[rng.integers(0, 60, 180)]  # many exact duplicates: zero-cost ties
+    X[::7] += rng.normal(scale=1e-3, size=X[::7].shape)
+    for kmin in (1, 20, 45):
+        m1, c1 = run(X, kmin, parallel=False)
+        m2, c2 = naive_pnn(X, kmin)
+        np.testing.assert_allclose(c1, c2, rtol=1e-9, atol=1e-12)
+        d1 = sse(X, labels_from_merges(len(X), m1))
+        d2 = sse(X, labels_from_merges(len(X), m2))
+        np.testing.assert_allclose(d1, d2, rtol=1e-9, atol=1e-12)
+
+
+def test_ward_cost_is_sse_increase():
+    rng = np.random.default_rng(5)
+    A, B = rng.random((7, 5)), rng.random((4, 5)) + 0.5
+    both = np.vstack([A, B])
+    inc = ((both - both.mean(0)) ** 2).sum() - ((A - A.mean(0)) ** 2).sum() \
+        - ((B - B.mean(0)) ** 2).sum()
+    ward = 7 * 4 / 11 * ((A.mean(0) - B.mean(0)) ** 2).sum()
+    np.testing.assert_allclose(inc, ward, rtol=1e-12)
+    # the kernel's weighted start reproduces it: two weighted points, one merge
+    _, c = pnn(np.array([A.mean(0), B.mean(0)]), np.array([7.0, 4.0]), 1)
+    np.testing.assert_allclose(c[0], ward, rtol=1e-12)
+
+
+def test_monotone_costs_and_labels():
+    X = np.random.default_rng(6).random((400, 24))
+    m, c = run(X, 1)
+    assert len(m) == 399
+    assert np.all(np.diff(c) >= -1e-12 * c[1:])
+    assert np.all(labels_from_merges(400, m) == 0)
+    m, c = run(X, 400)
+    assert len(m) == 0
+
+
+def test_max_sse_stops_before_threshold():
+    X = np.random.default_rng(7).random((150, 8))
+    _, full = run(X, 1)
+    limit = full.cumsum()[100] * 0.999
+    _, c = pnn(X.copy(), np.ones(150), 1, max_sse=limit)
+    assert len(c) == 100 and c.sum() <= limit

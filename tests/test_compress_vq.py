@@ -1,0 +1,103 @@
+"""VQ: exact vs the naive PNN on textures, fast vs exact distortion, zero codeword,
+index dtype, nbytes, round trip, thread independence, max_distortion."""
+
+import numpy as np
+import pytest
+
+from luxel.compress import VQ, synthetic, vq
+from luxel.config import threads
+
+from .test_compress_pnn import naive_pnn, sse
+
+
+@pytest.fixture(scope="module")
+def tex3k():
+    return synthetic.textures(3000, seed=11)
+
+
+def test_exact_matches_naive_distortion():
+    t = synthetic.textures(150, res=4, seed=3, group=3)
+    flat = t.reshape(len(t), -1).astype(np.float64)
+    nz = flat.any(1)
+    r = vq(t, size=31)
+    assert r.size == 31 and r.zero_code
+    _, costs = naive_pnn(flat[nz], 30)
+    got = ((r.decode().reshape(len(t), -1) - flat) ** 2).sum()
+    np.testing.assert_allclose(got, costs.sum(), rtol=1e-6)  # float32 codebook rounding
+    np.testing.assert_allclose(sse(flat[nz], r.index[nz]), costs.sum(), rtol=1e-9)
+
+
+def test_zero_codeword_exact_on_black(tex3k):
+    r = vq(tex3k, ratio=16)
+    black = ~tex3k.reshape(len(tex3k), -1).any(1)
+    assert black.any()
+    assert np.all(r.codebook[0] == 0) and np.all(r.index[black] == 0)
+    assert np.all(r.index[~black] > 0)
+    assert np.all(r.decode()[black] == 0)
+
+
+def test_fast_close_to_exact(tex3k):
+    # measured: 1.014 (4:1), 1.008 (16:1), 1.001 (64:1) with 6 cells of <= 512
+    for ratio in (4, 16, 64):
+        e = vq(tex3k, ratio=ratio)
+        f = vq(tex3k, ratio=ratio, method="fast", cell=512)  # 6 cells: boundaries matter
+        assert f.size == e.size
+        assert f.metrics.mse <= 1.05 * e.metrics.mse, (ratio, f.metrics.mse / e.metrics.mse)
+
+
+def test_fast_independent_of_threads(tex3k):
+    with threads(1):
+        a = vq(tex3k, ratio=4, method="fast", cell=256)
+    with threads(2):
+        b = vq(tex3k, ratio=4, method="fast", cell=256)
+    np.testing.assert_array_equal(a.index, b.index)
+    np.testing.assert_array_equal(a.codebook, b.codebook)
+
+
+def test_shapes_dtypes_nbytes_roundtrip(tex3k):
+    r = vq(tex3k, size=300)
+    d = r.decode()
+    assert d.shape == tex3k.shape and d.dtype == np.float32
+    assert r.index.dtype == np.uint16 and r.codebook.dtype == np.float32
+    assert r.nbytes == 300 * 256 * 4 + 3000 * 2
+    m = r.metrics
+    assert m.bytes_per_particle == r.nbytes / 3000
+    assert m.ratio == pytest.approx(3000 * 256 / r.nbytes)
+    diff = d.astype(np.float64) - tex3k
+    assert m.mse == pytest.approx((diff ** 2).mean(), rel=1e-9)
+    assert m.max_abs_error == pytest.approx(np.abs(diff).max())
+    assert m.psnr == pytest.approx(10 * np.log10(1 / m.mse))
+    r2 = VQ.from_arrays(r.to_arrays())
+    np.testing.assert_array_equal(r2.decode(), d)
+    assert r.params["size"] == 300
+
+
+def test_max_distortion(tex3k):
+    r = vq(tex3k, max_distortion=2e-3)
+    assert r.metrics.mse <= 2e-3 * (1 + 1e-6)
+    assert 1 < r.size < 3000
+    rf = vq(tex3k, max_distortion=2e-3, method="fast", cell=512)
+    assert rf.metrics.mse <= 2e-3 * (1 + 1e-6)
+    assert vq(tex3k, size=1000, max_distortion=2e-3).size == 1000  # size first
+    assert vq(tex3k, size=50, max_distortion=2e-3).size == r.size  # distortion first
+
+
+def test_duplicates_and_ratio_one():
+    t = synthetic.textures(40, seed=2)
+    t = np.concatenate([t, t[:10]])  # exact duplicates
+    distinct = len(np.unique(t.reshape(len(t), -1), axis=0))
+    r = vq(t, size=distinct)
+    assert r.metrics.mse == 0.0 and r.metrics.max_abs_error == 0.0
+
+
+def test_uint8_codebook(tex3k):
+    f = vq(tex3k, size=300)
+    q = vq(tex3k, size=300, codebook="uint8")
+    assert q.codebook.dtype == np.uint8 and q.nbytes == 300 * 256 + 3000 * 2 + 4
+    np.testing.assert_array_equal(q.index, f.index)
+    # rounding to the 8-bit grid moves a codeword texel by at most half a level
+    assert np.abs(q.codebook_f32() - f.codebook).max() <= 0.5 / 255 + 1e-7
+    np.testing.assert_array_equal(VQ.from_arrays(q.to_arrays()).decode(), q.decode())
+    exact = vq(tex3k[:40], size=len(np.unique(tex3k[:40].reshape(40, -1), axis=0)),
+               codebook="uint8")
+    assert exact.metrics.max_abs_error < 1e-6  # inputs on the k/255 grid stay exact
