@@ -73,3 +73,45 @@ def render_phong(camera, centers, radii, colors, light, ka, kd, ks, shininess, s
     diff = np.where(lit, ndotl, 0.0)
     img[hit] = colors[idx[hit]] * (ka + kd * diff)[:, None] + spec[:, None]
     return img.reshape(h, w, 3), idx.reshape(h, w)
+
+
+def texel_quadrature(i, j, h, w, n=24, param="latlong"):
+    """(n*n, 3) unit normals at area-uniform quadrature points (midpoints in z and phi) of
+    texel (i, j) of an h x w texture: the points every texel average is taken over."""
+    if param == "equal-area":
+        zt, zb = 1 - 2 * i / h, 1 - 2 * (i + 1) / h
+    else:
+        zt, zb = np.cos(np.pi * i / h), np.cos(np.pi * (i + 1) / h)
+    z = zt + (zb - zt) * (np.arange(n) + 0.5) / n
+    phi = 2 * np.pi * (j + (np.arange(n) + 0.5) / n) / w
+    zz, pp = np.meshgrid(z, phi, indexing="ij")
+    s = np.sqrt(1 - zz**2)
+    return np.stack([s * np.cos(pp), s * np.sin(pp), zz], axis=-1).reshape(-1, 3)
+
+
+def ao_monte_carlo(centers, radii, p, h, w, samples, rng, param="latlong"):
+    """Brute-force AO texture (h, w) of sphere p by independent random samples: a point uniform
+    in the texel's area, a cosine-weighted direction, a brute-force any-hit test."""
+    c = np.asarray(centers, np.float64)
+    r = np.asarray(radii, np.float64)
+    out = np.zeros((h, w))
+    for i in range(h):
+        for j in range(w):
+            if param == "equal-area":
+                zt, zb = 1 - 2 * i / h, 1 - 2 * (i + 1) / h
+            else:
+                zt, zb = np.cos(np.pi * i / h), np.cos(np.pi * (i + 1) / h)
+            z = zt + (zb - zt) * rng.random(samples)
+            phi = 2 * np.pi * (j + rng.random(samples)) / w
+            s = np.sqrt(1 - z**2)
+            n = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+            # Cosine-weighted direction: a uniform point on the unit sphere added to n (Malley's
+            # method in its sphere form), normalised.
+            g = rng.normal(size=(samples, 3))
+            g /= np.linalg.norm(g, axis=1, keepdims=True)
+            d = n + g
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            o = c[p] + r[p] * n
+            idx, _ = ray_spheres(o, d, c, r, skip=np.full(samples, p))
+            out[i, j] = np.mean(idx < 0)
+    return out

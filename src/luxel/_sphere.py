@@ -59,3 +59,77 @@ def normalize3(x: float, y: float, z: float) -> tuple[float, float, float]:
     if n == 0.0:
         return 0.0, 0.0, 0.0
     return x / n, y / n, z / n
+
+
+# --- Texture parametrizations -----------------------------------------------------------
+# A particle's texture has H rows and W columns in world axes (spheres are isotropic, no
+# per-particle frame). Columns are azimuth phi from +x towards +y: column j spans
+# phi in [2 pi j / W, 2 pi (j + 1) / W). Rows are bands of the polar angle from +z, row 0
+# at the north pole; the parametrization decides where the row boundaries lie:
+#
+#   LATLONG (DESIGN.md):      row i spans theta in [pi i / H, pi (i + 1) / H)
+#   EQUAL_AREA (Lambert's cylindrical equal-area map): row i spans z = cos(theta) in
+#                             [1 - 2 (i + 1) / H, 1 - 2 i / H), so every texel has the same area
+#
+# Both are "rows by z, columns by phi", which keeps one sampler and one lookup for both.
+
+LATLONG = 0
+EQUAL_AREA = 1
+PARAMETRIZATIONS = {"latlong": LATLONG, "equal-area": EQUAL_AREA}
+
+
+@njit
+def row_z_bounds(i, h, param):
+    """(z_top, z_bottom) = cos(theta) at the top and bottom edges of row i of h rows."""
+    if param == EQUAL_AREA:
+        return 1.0 - 2.0 * i / h, 1.0 - 2.0 * (i + 1) / h
+    return math.cos(math.pi * i / h), math.cos(math.pi * (i + 1) / h)
+
+
+@njit
+def texel_normal(i, j, h, w, param, u0, u1):
+    """Unit normal of the point of texel (i, j) at (u0, u1) in [0, 1)^2, uniform in area."""
+    zt, zb = row_z_bounds(i, h, param)
+    z = zt + (zb - zt) * u0
+    s = math.sqrt(max(0.0, 1.0 - z * z))
+    phi = 2.0 * math.pi * (j + u1) / w
+    return s * math.cos(phi), s * math.sin(phi), z
+
+
+@njit
+def normal_to_texcoord(nx, ny, nz, h, w, param):
+    """Continuous texture coordinates (row, column) of unit normal n: texel (i, j) covers
+    [i, i + 1) x [j, j + 1), so its centre is (i + 0.5, j + 0.5)."""
+    z = min(1.0, max(-1.0, nz))
+    if param == EQUAL_AREA:
+        row = (1.0 - z) * 0.5 * h
+    else:
+        row = math.acos(z) / math.pi * h
+    phi = math.atan2(ny, nx)
+    if phi < 0.0:
+        phi += 2.0 * math.pi
+    return row, phi / (2.0 * math.pi) * w
+
+
+@njit
+def onb(nx, ny, nz):
+    """Two unit tangents t, b (returned flat: tx, ty, tz, bx, by, bz) completing n to an orthonormal basis
+    (Duff et al. 2017, "Building an orthonormal basis, revisited": branchless, no NaN)."""
+    sign = 1.0 if nz >= 0.0 else -1.0
+    a = -1.0 / (sign + nz)
+    b = nx * ny * a
+    return 1.0 + sign * nx * nx * a, sign * b, -sign * nx, b, sign + ny * ny * a, -ny
+
+
+@njit
+def cosine_direction(nx, ny, nz, u0, u1):
+    """Direction in the hemisphere about n with density cos(angle to n) / pi."""
+    r = math.sqrt(u0)
+    phi = 2.0 * math.pi * u1
+    lx = r * math.cos(phi)
+    ly = r * math.sin(phi)
+    lz = math.sqrt(max(0.0, 1.0 - u0))
+    tx, ty, tz, bx, by, bz = onb(nx, ny, nz)
+    return (lx * tx + ly * bx + lz * nx,
+            lx * ty + ly * by + lz * ny,
+            lx * tz + ly * bz + lz * nz)
