@@ -218,10 +218,10 @@ def begin_bake(store: "Store", frame: int, params: Mapping[str, Any], *, n: int,
                        fill_value=False)
         _fs.swap_in(fd, tmp, PLTS)
     except OSError as exc:
-        shutil.rmtree(fd / tmp, ignore_errors=True)
+        _fs.remove_failed(fd / tmp)
         raise _fs.os_error(fd, exc, "starting the bake") from None
     except BaseException:
-        shutil.rmtree(fd / tmp, ignore_errors=True)
+        _fs.remove_failed(fd / tmp)
         raise
     return BakeWriter(store, k, attrs, resumed=False)
 

@@ -130,6 +130,26 @@ def recover(parent: Path) -> None:
         shutil.rmtree(p, ignore_errors=True)
 
 
+def remove_failed(path: Path, settle_s: float = 0.3) -> None:
+    """Delete the temporary directory of a write that failed, and keep it deleted.
+
+    When one chunk write of a multi-chunk zarr assignment fails, zarr re-raises at once while
+    the sibling writes are still running on its I/O threads; they may re-create the
+    directory after a first ``rmtree``. So delete, wait a little, and delete again until the
+    directory stays gone (or ``settle_s`` has passed; a leftover is cleaned at the next
+    ``open(..., "r+")`` by another process).
+    """
+    deadline = time.monotonic() + settle_s
+    quiet = 0
+    while quiet < 2 and time.monotonic() < deadline:
+        if path.exists():
+            shutil.rmtree(path, ignore_errors=True)
+            quiet = 0
+        else:
+            quiet += 1
+        time.sleep(0.02)
+
+
 def remove_partials(root: Path, older_than_s: float = 60.0) -> int:
     """Delete zarr's ``*.partial`` files under ``root`` older than ``older_than_s`` seconds.
 

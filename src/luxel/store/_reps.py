@@ -71,10 +71,10 @@ def write_rep(store: "Store", frame: int, name: str, arrays: Mapping[str, np.nda
         g.attrs.update(attrs)
         _fs.swap_in(reps, tmp, name)
     except OSError as exc:
-        shutil.rmtree(reps / tmp, ignore_errors=True)
+        _fs.remove_failed(reps / tmp)
         raise _fs.os_error(reps, exc, f"writing representation {name!r}") from None
     except BaseException:
-        shutil.rmtree(reps / tmp, ignore_errors=True)
+        _fs.remove_failed(reps / tmp)
         raise
 
 

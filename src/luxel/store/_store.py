@@ -252,10 +252,10 @@ def create(path: str | os.PathLike[str], scene: Scene, *, overwrite: bool = Fals
                 path.unlink()
         os.rename(tmp, path)
     except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
+        _fs.remove_failed(tmp)
         raise _fs.os_error(path, exc, "writing the store") from None
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        _fs.remove_failed(tmp)
         raise
     return open(path, "r+")
 
