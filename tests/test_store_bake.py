@@ -205,7 +205,7 @@ _KILLED = textwrap.dedent("""
         for k in range(w.n_chunks):
             w.write_chunk(k, textures_for(k, *w.chunk_range(k)))
             print(k, flush=True)
-            time.sleep(0.003)
+            time.sleep(0.0005)
 """)
 
 
