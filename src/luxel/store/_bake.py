@@ -244,7 +244,8 @@ def plt_status(store: "Store", frame: int) -> dict[str, Any] | None:
     return attrs
 
 
-def read_plts(store: "Store", frame: int, allow_incomplete: bool):  # noqa: ANN201
+def read_plts(store: "Store", frame: int, allow_incomplete: bool
+              ) -> tuple[np.ndarray, dict] | tuple[np.ndarray, dict, np.ndarray]:
     """See :meth:`Store.plts`."""
     k = store._check_frame(frame)
     attrs = _read_attrs(store, k)

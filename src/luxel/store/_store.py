@@ -7,7 +7,7 @@ import os
 import shutil
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import zarr
@@ -17,6 +17,9 @@ from . import _fs
 from ._frames import read_frame, write_frame
 from ._schema import (FRAMES, REPS, REQUIRED_FRAME_ARRAYS, STORE_VERSION, StoreError,
                       frame_key, luxel_version, now, to_json)
+
+if TYPE_CHECKING:
+    from ._bake import BakeWriter
 
 
 class Store:
@@ -98,7 +101,8 @@ class Store:
                              "(open it with mode='r+')")
 
     # -- PLTs and representations (implemented in _bake and _reps) -------------------------
-    def plts(self, frame: int = 0, *, allow_incomplete: bool = False):  # noqa: ANN201
+    def plts(self, frame: int = 0, *, allow_incomplete: bool = False
+             ) -> tuple[np.ndarray, dict] | tuple[np.ndarray, dict, np.ndarray]:
         """Decoded textures of a frame: ``(textures, params)``.
 
         ``textures`` is (N, res, res) float32 (T values; uint8 texels decode to
@@ -119,7 +123,7 @@ class Store:
 
     def begin_bake(self, frame: int, params: Mapping[str, Any], n: int, res: int,
                    dtype: str = "uint8", scale: float = 1.0, chunk_size: int = 1024,
-                   force: bool = False):  # noqa: ANN201
+                   force: bool = False) -> "BakeWriter":
         """Start or resume the bake of frame ``frame``; returns a :class:`BakeWriter`.
 
         See :func:`luxel.store._bake.begin_bake` for the rules (resume on equal parameters,
