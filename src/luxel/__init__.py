@@ -9,6 +9,11 @@ Scenes and files
     :mod:`luxel.scene.examples` — seeded example scenes (cube4, cracked_block, gas, ...)
 Acceleration
     :func:`luxel.accel.build` — grid/BVH over spheres; closest-hit and any-hit ray queries
+Baking (precomputed luminance textures)
+    :func:`bake` — in memory; :func:`luxel.bake.bake_to_store` — into a store, resumable
+    :class:`AmbientOcclusion`, :class:`DiffuseInterreflection`, :class:`Sun` — shading models
+Store
+    :func:`open` — a Zarr v3 store holding the scene, PLTs and compressed representations
 Rendering
     :class:`Camera` — pinhole camera (``Camera.fit`` frames a scene, ``orbit`` for paths)
     :func:`render` — CPU ray caster, shading ``phong`` / ``phong-shadows``
@@ -23,13 +28,29 @@ Errors
 from __future__ import annotations
 
 from . import errors
+from .bake.models import AmbientOcclusion, DiffuseInterreflection, Sun
 from .render import Camera, Phong, render, write_npy, write_png
 from .scene import Frame, Scene, examples
 
 __version__ = "0.1.0"
 
-__all__ = ["Camera", "Frame", "Phong", "Scene", "errors", "examples", "read", "render",
-           "write_npy", "write_png", "__version__"]
+__all__ = ["AmbientOcclusion", "Camera", "DiffuseInterreflection", "Frame", "Phong", "Scene",
+           "Sun", "bake", "errors", "examples", "open", "read", "render", "write_npy",
+           "write_png", "__version__"]
+
+
+def open(path, mode="r"):  # noqa: A001 - luxel.open(store) as in the issue
+    """Open a luxel store (see :func:`luxel.store.open`): ``.scene``, ``.plts(frame)``, ..."""
+    from .store import open as _open
+
+    return _open(path, mode=mode)
+
+
+def bake(scene, model, resolution=16, samples=None, seed=0, frames=None, progress=True, **kw):
+    """Bake luminance textures in memory (see :func:`luxel.bake.bake`)."""
+    from .bake import bake as _bake
+
+    return _bake(scene, model, resolution, samples, seed, frames, progress, **kw)
 
 
 def read(path, format=None, **options):  # noqa: A002 - mirrors luxel.io.read

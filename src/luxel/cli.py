@@ -114,6 +114,36 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--aa", type=int, default=2, help="supersampling: AA x AA rays per pixel")
     p.add_argument("--exposure", type=float, default=1.0, help="PNG exposure multiplier")
 
+    p = sub.add_parser("bake", parents=[common], help="bake luminance textures into a store",
+                       description="Bake per-particle luminance textures (ambient occlusion or "
+                                   "diffuse interreflection) of INPUT into the store OUT.zarr. "
+                                   "Interrupt it at any point and run the same command again: it "
+                                   "continues where it stopped, with the same result.")
+    p.add_argument("input", help="particle file, or a luxel store to bake in place")
+    _read_options(p)
+    p.add_argument("-o", "--output", default=None, help="the store (.zarr) to create or resume")
+    p.add_argument("--model", choices=["ao", "di"], default="ao",
+                   help="ao: ambient occlusion; di: diffuse interreflection")
+    p.add_argument("--bounces", type=int, default=3, help="di: diffuse bounces (default 3)")
+    p.add_argument("--albedo", type=float, default=0.8, help="di: particle reflectance (0.8)")
+    p.add_argument("--sky", type=float, default=1.0, help="di: sky radiance (default 1)")
+    p.add_argument("--sun", default=None, metavar="X,Y,Z:E",
+                   help="di: a directional light towards X,Y,Z with irradiance E")
+    p.add_argument("--max-distance", type=float, default=None,
+                   help="ao: ignore occluders farther than this")
+    p.add_argument("--res", type=int, default=16, help="texels per side (default 16)")
+    p.add_argument("--samples", type=int, default=None,
+                   help="samples per texel (default: the model's, see docs/bake.md)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--frames", default=None, help="frame K or range A:B[:STEP] (default: all)")
+    p.add_argument("--dtype", choices=["uint8", "float16"], default="uint8",
+                   help="texel storage (default uint8, as the paper)")
+    p.add_argument("--parametrization", choices=["latlong", "equal-area"], default="latlong")
+    p.add_argument("--sampler", choices=["sobol", "random"], default="sobol")
+    p.add_argument("--chunk-size", type=int, default=None, help="particles per chunk")
+    p.add_argument("--force", action="store_true",
+                   help="discard an existing bake made with other parameters")
+
     p = sub.add_parser("demo", parents=[common], help="render the built-in example",
                        description="Render the built-in cracked block with Phong and Phong + "
                                    "shadows and say where the images are.")
@@ -147,6 +177,8 @@ def cmd_info(args: argparse.Namespace) -> int:
 
     from .io import read
 
+    if Path(args.file).is_dir() and (Path(args.file) / "zarr.json").exists():
+        return _store_info(args)
     scene = read(args.file, format=args.format, radius=args.radius)
     k = _frame_range(str(args.frame), len(scene))[0]
     f = scene[k]
@@ -174,6 +206,33 @@ def cmd_info(args: argparse.Namespace) -> int:
             value = f"[{value[0]}, {value[1]}, ..., {value[-1]}] ({len(value)} values)"
         out.append(f"{key:<11} {value}")
     print("\n".join(out))
+    return 0
+
+
+def _store_info(args: argparse.Namespace) -> int:
+    from .store import open as open_store
+
+    st = open_store(args.file)
+    info = st.info()
+    print(f"store       {st.path}")
+    print(f"frames      {st.n_frames}")
+    for k in range(st.n_frames):
+        status = st.plt_status(k)
+        if status is None:
+            plt = "no PLTs"
+        else:
+            p = status["params"]
+            m = p.get("model", {})
+            what = m.get("model", "?") + ("" if m.get("model") != "di" else
+                                          f" bounces={m.get('bounces')} albedo={m.get('albedo')}")
+            state = "complete" if status["chunks_done"] == status["n_chunks"] else \
+                f"incomplete: {status['chunks_done']} of {status['n_chunks']} chunks"
+            plt = (f"PLTs {what}, {status['res']}x{status['res']} {status['dtype']}, "
+                   f"{p.get('samples')} samples, {state}")
+        reps = st.reps(k)
+        print(f"frame {k:<5} {st.frame_n(k)} particles; {plt}" + (f"; reps {', '.join(reps)}" if reps else ""))
+    if "bytes" in info:
+        print(f"size        {info['bytes'] / 2**20:.1f} MiB")
     return 0
 
 
@@ -252,6 +311,46 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _model(args: argparse.Namespace):
+    from .bake import AmbientOcclusion, DiffuseInterreflection, Sun
+
+    if args.model == "ao":
+        if args.sun:
+            raise UsageError("--sun needs --model di")
+        return AmbientOcclusion(args.max_distance)
+    if args.max_distance is not None:
+        raise UsageError("--max-distance applies to --model ao")
+    sun = None
+    if args.sun:
+        d, _, e = args.sun.partition(":")
+        sun = Sun(_floats(d, 3, "--sun direction"), float(_floats(e, 1, "--sun irradiance")[0])
+                  if e else 3.141592653589793)
+    return DiffuseInterreflection(args.bounces, args.albedo, args.sky, sun)
+
+
+def cmd_bake(args: argparse.Namespace) -> int:
+    from .bake import CHUNK_SIZE, bake_to_store, prepare_store
+
+    model = _model(args)
+    opts = {} if args.radius is None else {"radius": args.radius}
+    if args.format:
+        opts["format"] = args.format
+    st = prepare_store(args.input, args.output, opts)
+    frames = None if args.frames is None else _frame_range(args.frames, st.n_frames)
+    if frames is not None and not frames:
+        raise UsageError(f"--frames {args.frames} selects no frame (the store has {st.n_frames})")
+    res = bake_to_store(st, model, args.res, args.samples, args.seed, frames,
+                        progress=not args.quiet, force=args.force, dtype=args.dtype,
+                        chunk_size=args.chunk_size or CHUNK_SIZE,
+                        parametrization=args.parametrization, sampler=args.sampler)
+    if not args.quiet:
+        rate = res["rays"] / res["seconds"] / 1e6 if res["seconds"] > 0 else 0.0
+        print(f"baked {st.path}: frames {res['frames'][0]}..{res['frames'][-1]}, "
+              f"{res['chunks_baked']} chunk(s) baked, {res['chunks_skipped']} already done, "
+              f"{res['seconds']:.1f} s, {rate:.1f} Mrays/s")
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from .render import Camera, render, write_png
     from .scene import examples
@@ -274,7 +373,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"info": cmd_info, "render": cmd_render, "demo": cmd_demo}
+COMMANDS = {"info": cmd_info, "render": cmd_render, "bake": cmd_bake, "demo": cmd_demo}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -19,7 +19,6 @@ import numpy as np
 
 from .. import accel as _accel
 from .._sphere import PARAMETRIZATIONS
-from ..accel._neighbours import Neighbours, build_neighbours
 from ..config import get_threads, threads as _threads
 from ..scene import Frame, Scene
 from ._kernels import SAMPLER_RANDOM, SAMPLER_SOBOL, ao_chunk, di_chunk
@@ -64,7 +63,8 @@ def _params(model: Model, resolution: int, samples: int, seed: int, parametrizat
             sampler: str) -> dict:
     from .. import __version__
 
-    return {"model": model.to_dict(), "resolution": resolution, "samples": samples,
+    # Flat: the model's own fields first ("model": "ao"|"di", ...), then the sampling.
+    return {**model.to_dict(), "resolution": resolution, "samples": samples,
             "seed": seed, "parametrization": parametrization, "sampler": sampler,
             "luxel_version": __version__}
 
@@ -98,40 +98,28 @@ def _table(samples: int) -> np.ndarray:
     return t
 
 
-def neighbours_for(acc) -> Neighbours:
-    """Neighbour lists for the bake's secondary rays (reach: one mean radius)."""
-    nb = build_neighbours(acc.centers, acc.radii, float(np.mean(acc.radii)))
-    if nb is None:  # lists would not help: an empty list for everyone
-        n = len(acc.radii)
-        nb = Neighbours(np.zeros(n + 1, np.int64), np.zeros(0, np.int32), np.zeros(n, np.bool_), 0.0)
-    return nb
-
-
 def bake_chunk(acc, model: Model, start: int, stop: int, resolution: int, samples: int,
-               seed: int, parametrization: str = "latlong", sampler: str = "sobol",
-               neighbours: Neighbours | None = None) -> tuple[np.ndarray, int]:
+               seed: int, parametrization: str = "latlong", sampler: str = "sobol"
+               ) -> tuple[np.ndarray, int]:
     """Textures (stop-start, res, res) float32 of particles [start, stop) and the ray count.
 
     A pure function of its arguments (the unit of work of the bake driver and of any
-    executor that distributes chunks); ``neighbours`` (from :func:`neighbours_for`) only
-    changes the speed, never the result.
+    executor that distributes chunks).
     """
-    nb = neighbours if neighbours is not None else neighbours_for(acc)
     out = np.empty((stop - start, resolution, resolution), np.float32)
     table = _table(samples)
     param = PARAMETRIZATIONS[parametrization]
     smp = SAMPLERS[sampler]
     if isinstance(model, AmbientOcclusion):
         md = math.inf if model.max_distance is None else model.max_distance
-        nrays = ao_chunk(acc, nb.start, nb.items, start, stop, resolution, resolution, param,
-                         samples, seed, smp, md, table, out)
+        nrays = ao_chunk(acc, start, stop, resolution, resolution, param, samples, seed, smp,
+                         md, table, out)
         return out, int(nrays)
     rays = np.zeros((stop - start) * resolution * resolution, np.int64)
     l_ref = model.l_ref
     sun = np.asarray(model.sun.direction if model.sun else (0.0, 0.0, 1.0), np.float64)
     sun_term = model.sun.irradiance / (math.pi * l_ref) if model.sun else 0.0
-    di_chunk(acc, nb.start, nb.items, nb.complete, nb.reach, start, stop, resolution,
-             resolution, param, samples, seed, smp,
+    di_chunk(acc, start, stop, resolution, resolution, param, samples, seed, smp,
              model.bounces, model.albedo, model.sky / l_ref, sun, sun_term, table, out, rays)
     return out, int(rays.sum())
 
@@ -150,7 +138,6 @@ def bake_frame(frame: Frame, model: Model, resolution: int = 16, samples: int | 
     samples = _check(model, resolution, samples, seed, parametrization, sampler)
     n = len(frame)
     acc = accel if accel is not None else _accel.build(frame)
-    nb = neighbours_for(acc)
     chunks = [(k, s, min(s + chunk_size, n)) for k, s in enumerate(range(0, n, chunk_size))]
     if pending is not None:
         want = set(int(k) for k in pending)
@@ -163,7 +150,7 @@ def bake_frame(frame: Frame, model: Model, resolution: int = 16, samples: int | 
         with _threads(threads if threads is not None else get_threads()):
             for k, s, e in chunks:
                 tex, nr = bake_chunk(acc, model, s, e, resolution, samples, seed,
-                                     parametrization, sampler, nb)
+                                     parametrization, sampler)
                 out[s:e] = tex
                 total_rays += nr
                 if on_chunk is not None:
@@ -213,7 +200,7 @@ def bake(scene: Scene | Frame, model: Model, resolution: int = 16, samples: int 
     -------
     PLTs — ``textures`` (N, res, res) float32 for one frame, a list for several.
 
-    To bake into a store with resume, use :func:`luxel.bake.bake_to_store` or ``luxel bake``.
+    To bake into a store with resume, use :func:`bake_to_store` or ``luxel bake``.
     """
     samples = _check(model, resolution, samples, seed, parametrization, sampler)
     if isinstance(scene, Frame):
@@ -224,3 +211,8 @@ def bake(scene: Scene | Frame, model: Model, resolution: int = 16, samples: int 
                        progress=progress) for k in ks]
     params = _params(model, resolution, samples, seed, parametrization, sampler)
     return PLTs(texs[0] if len(texs) == 1 else texs, params, tuple(ks))
+
+
+from ._driver import CHUNK_SIZE, bake_to_store, prepare_store  # noqa: E402  (needs bake_chunk)
+
+__all__ += ["bake_to_store", "prepare_store", "CHUNK_SIZE"]

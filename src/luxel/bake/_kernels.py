@@ -13,50 +13,13 @@ import numba
 import numpy as np
 
 from .._rng import hash_key, uniform
-from .._sphere import cosine_direction, ray_sphere, texel_normal
+from .._sphere import cosine_direction, texel_normal
 from ..accel import any_hit, closest_hit
 from ..config import njit, pjit
 from ._sampling import sobol4_scrambled
 
 SAMPLER_SOBOL = 0
 SAMPLER_RANDOM = 1
-
-
-@njit
-def _blocked(acc, nb_start, nb_items, p, ox, oy, oz, dx, dy, dz, tmax):
-    """Any sphere other than p hit within tmax? p's nearest neighbours first (they stop most
-    rays in a packing), then the acceleration structure."""
-    centers = acc.centers
-    radii = acc.radii
-    for k in range(nb_start[p], nb_start[p + 1]):
-        q = nb_items[k]
-        if ray_sphere(centers[q, 0], centers[q, 1], centers[q, 2], radii[q],
-                      ox, oy, oz, dx, dy, dz) < tmax:
-            return True
-    return any_hit(acc, ox, oy, oz, dx, dy, dz, tmax, p)
-
-
-@njit
-def _nearest(acc, nb_start, nb_items, nb_complete, reach, p, ox, oy, oz, dx, dy, dz):
-    """(index, t) of the nearest sphere other than p; a neighbour hit within ``reach`` is
-    exact without walking the structure (see accel/_neighbours.py)."""
-    centers = acc.centers
-    radii = acc.radii
-    best = math.inf
-    bi = -1
-    for k in range(nb_start[p], nb_start[p + 1]):
-        q = nb_items[k]
-        t = ray_sphere(centers[q, 0], centers[q, 1], centers[q, 2], radii[q],
-                       ox, oy, oz, dx, dy, dz)
-        if t < best:
-            best = t
-            bi = q
-    if bi >= 0 and best <= reach and nb_complete[p]:
-        return bi, best
-    i, t = closest_hit(acc, ox, oy, oz, dx, dy, dz, best, p)
-    if i < 0:
-        return bi, best
-    return i, t
 
 
 @njit
@@ -69,8 +32,7 @@ def _sample4(table, key, k, sampler, m):
 
 
 @pjit
-def ao_chunk(acc, nb_start, nb_items, start, stop, h, w, param, samples, seed, sampler,
-             max_distance, sobol_v, out):
+def ao_chunk(acc, start, stop, h, w, param, samples, seed, sampler, max_distance, sobol_v, out):
     """Ambient occlusion textures of particles [start, stop) into ``out`` (stop-start, h, w) f32.
 
     T = fraction of cosine-weighted directions from uniformly spread points of the texel
@@ -98,16 +60,16 @@ def ao_chunk(acc, nb_start, nb_items, start, stop, h, w, param, samples, seed, s
             u0, u1, u2, u3 = _sample4(sobol_v, key, k, sampler, m_bits)
             nx, ny, nz = texel_normal(i, j, h, w, param, u0, u1)
             dx, dy, dz = cosine_direction(nx, ny, nz, u2, u3)
-            if not _blocked(acc, nb_start, nb_items, p, cx + r * nx, cy + r * ny, cz + r * nz,
-                            dx, dy, dz, max_distance):
+            if not any_hit(acc, cx + r * nx, cy + r * ny, cz + r * nz, dx, dy, dz,
+                           max_distance, p):
                 seen += 1
         out[q // ntex, i, j] = seen / samples
     return m * ntex * samples
 
 
 @pjit
-def di_chunk(acc, nb_start, nb_items, nb_complete, reach, start, stop, h, w, param, samples,
-             seed, sampler, bounces, albedo, sky_term, sun, sun_term, sobol_v, out, rays):
+def di_chunk(acc, start, stop, h, w, param, samples, seed, sampler, bounces, albedo,
+             sky_term, sun, sun_term, sobol_v, out, rays):
     """Diffuse interreflection textures of particles [start, stop) into ``out``.
 
     Per sample one path: from a point of the texel, cosine-weighted directions, up to
@@ -148,8 +110,7 @@ def di_chunk(acc, nb_start, nb_items, nb_complete, reach, start, stop, h, w, par
                     ndots = nx * sx + ny * sy + nz * sz
                     if ndots > 0.0:
                         nrays += 1
-                        if not _blocked(acc, nb_start, nb_items, cur, px, py, pz, sx, sy, sz,
-                                        math.inf):
+                        if not any_hit(acc, px, py, pz, sx, sy, sz, math.inf, cur):
                             total += beta * sun_term * ndots
                 if d == 0:
                     dx, dy, dz = cosine_direction(nx, ny, nz, u2, u3)
@@ -158,8 +119,7 @@ def di_chunk(acc, nb_start, nb_items, nb_complete, reach, start, stop, h, w, par
                     e1 = uniform(pkey, np.uint64(2 * d + 1))
                     dx, dy, dz = cosine_direction(nx, ny, nz, e0, e1)
                 nrays += 1
-                hit, th = _nearest(acc, nb_start, nb_items, nb_complete, reach, cur,
-                                   px, py, pz, dx, dy, dz)
+                hit, th = closest_hit(acc, px, py, pz, dx, dy, dz, math.inf, cur)
                 if hit < 0:
                     total += beta * sky_term
                     break

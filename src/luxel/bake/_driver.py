@@ -1,0 +1,149 @@
+"""Baking into a store: chunks written as they finish, resumable after any interruption."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .. import accel as _accel
+from ..config import get_threads, threads as _threads
+from ..scene import Scene
+from . import _check, _params, bake_chunk
+from .models import BakeError, Model
+
+#: Particles per unit of work (and per zarr chunk of the texture array): ~1M texels, a
+#: second or two of work, so an interruption loses little and the bar moves often.
+CHUNK_SIZE = 4096
+
+
+def bake_to_store(
+    store,
+    model: Model,
+    resolution: int = 16,
+    samples: int | None = None,
+    seed: int = 0,
+    frames: Sequence[int] | None = None,
+    progress: bool = True,
+    *,
+    force: bool = False,
+    dtype: str = "uint8",
+    chunk_size: int = CHUNK_SIZE,
+    parametrization: str = "latlong",
+    sampler: str = "sobol",
+    threads: int | None = None,
+) -> dict:
+    """Bake frames of a store into it, resuming a bake with the same parameters.
+
+    Parameters
+    ----------
+    store : luxel.store.Store opened "r+", or a path to one
+    model, resolution, samples, seed, parametrization, sampler : as :func:`luxel.bake.bake`
+    frames : frame indices (default: all frames of the store)
+    force : discard an existing bake of a frame made with other parameters (else StoreError)
+    dtype : "uint8" (default, as the paper: quantised over [0, model.scale()]) or "float16"
+    chunk_size : particles per chunk
+
+    Each finished chunk is written (texture chunk first, then its done flag) before the next
+    starts, so Ctrl-C or kill -9 loses at most the chunks in flight, and running the same call
+    again continues with the rest; the result is bit-for-bit that of an uninterrupted bake.
+
+    Returns
+    -------
+    dict with ``frames``, ``chunks_baked``, ``chunks_skipped``, ``rays``, ``seconds``.
+    """
+    from ..store import Store
+    from ..store import open as open_store
+
+    st = store if isinstance(store, Store) else open_store(store, mode="r+")
+    samples = _check(model, resolution, samples, seed, parametrization, sampler)
+    ks = list(range(st.n_frames)) if frames is None else [int(k) for k in frames]
+    for k in ks:
+        if not 0 <= k < st.n_frames:
+            raise BakeError(f"{st.path}: frame {k} is out of range (the store has {st.n_frames})")
+    params = _params(model, resolution, samples, seed, parametrization, sampler)
+    params.pop("luxel_version")  # recorded by the store; a newer luxel may resume
+    writers = [st.begin_bake(k, params, n=st.frame_n(k), res=resolution, dtype=dtype,
+                             scale=model.scale(), chunk_size=chunk_size, force=force) for k in ks]
+    todo = [(k, w, w.pending()) for k, w in zip(ks, writers)]
+    total = sum(min(chunk_size * (c + 1), st.frame_n(k)) - chunk_size * c
+                for k, _, pend in todo for c in pend)
+    skipped = sum(int(w.done().sum()) for w in writers)
+    bar = None
+    if progress and total > 0:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, unit="particle", unit_scale=True, desc="bake", file=sys.stderr,
+                   dynamic_ncols=True, smoothing=0.05)
+    if progress and skipped:
+        print(f"luxel: resuming: {skipped} chunk(s) already baked, {total} particles to go",
+              file=sys.stderr)
+    t0 = time.perf_counter()
+    rays = 0
+    baked = 0
+    try:
+        with _threads(threads if threads is not None else get_threads()):
+            for k, writer, pending in todo:
+                if not pending:
+                    writer.finish()
+                    continue
+                frame = st.scene[k]
+                acc = _accel.build(frame)
+                for c in pending:
+                    s, e = writer.chunk_range(c)
+                    tex, nr = bake_chunk(acc, model, s, e, resolution, samples, seed,
+                                         parametrization, sampler)
+                    writer.write_chunk(c, tex)
+                    rays += nr
+                    baked += 1
+                    if bar is not None:
+                        dt = max(time.perf_counter() - t0, 1e-9)
+                        bar.set_postfix_str(f"frame {k}, {rays / dt / 1e6:.1f} Mrays/s",
+                                            refresh=False)
+                        bar.update(e - s)
+                writer.finish()
+    finally:
+        if bar is not None:
+            bar.close()
+    return {"frames": ks, "chunks_baked": baked, "chunks_skipped": skipped, "rays": rays,
+            "seconds": time.perf_counter() - t0}
+
+
+def prepare_store(input_path: str | os.PathLike[str], output: str | os.PathLike[str] | None,
+                  read_options: dict | None = None):
+    """The store to bake into: ``output`` (created from ``input_path`` if it does not exist),
+    or ``input_path`` itself when it is a store and no other output is given.
+
+    An existing output must hold the same scene as the input (frame count, particle counts
+    and the first frame's positions), else BakeError: nothing already baked is touched.
+    """
+    from ..io import read
+    from ..store import create
+    from ..store import open as open_store
+
+    src = Path(input_path)
+    out = Path(output) if output is not None else None
+    if _is_store(src) and (out is None or out.resolve() == src.resolve()):
+        return open_store(src, mode="r+")
+    if out is None:
+        raise BakeError(f"{src}: give -o OUT.zarr (the store to bake into)")
+    scene: Scene = read(src, **(read_options or {}))
+    if out.exists() and any(out.iterdir()) if out.is_dir() else out.exists():
+        st = open_store(out, mode="r+")
+        if st.n_frames != len(scene):
+            raise BakeError(f"{out} holds {st.n_frames} frame(s) but {src} has {len(scene)}: "
+                            "it was made from another input; choose another -o")
+        f0 = scene[0]
+        if st.frame_n(0) != len(f0) or not np.array_equal(st.scene[0].positions, f0.positions):
+            raise BakeError(f"{out} holds another scene than {src} (frame 0 differs); "
+                            "choose another -o")
+        return st
+    return create(out, scene)
+
+
+def _is_store(p: Path) -> bool:
+    return p.is_dir() and (p / "zarr.json").exists()
