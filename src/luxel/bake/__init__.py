@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import accel as _accel
 from .._sphere import PARAMETRIZATIONS
+from ..accel._neighbours import Neighbours, build_neighbours, empty_neighbours
 from ..config import get_threads, threads as _threads
 from ..scene import Frame, Scene
 from ._kernels import SAMPLER_RANDOM, SAMPLER_SOBOL, ao_chunk, di_chunk
@@ -98,28 +99,38 @@ def _table(samples: int) -> np.ndarray:
     return t
 
 
+def neighbours_for(acc) -> Neighbours:
+    """Neighbour lists for the bake's secondary rays (reach: one mean radius); empty lists
+    when they cannot help (very disparate radii)."""
+    nb = build_neighbours(acc.centers, acc.radii, float(np.mean(acc.radii)))
+    return nb if nb is not None else empty_neighbours(len(acc.radii))
+
+
 def bake_chunk(acc, model: Model, start: int, stop: int, resolution: int, samples: int,
-               seed: int, parametrization: str = "latlong", sampler: str = "sobol"
-               ) -> tuple[np.ndarray, int]:
+               seed: int, parametrization: str = "latlong", sampler: str = "sobol",
+               neighbours: Neighbours | None = None) -> tuple[np.ndarray, int]:
     """Textures (stop-start, res, res) float32 of particles [start, stop) and the ray count.
 
     A pure function of its arguments (the unit of work of the bake driver and of any
-    executor that distributes chunks).
+    executor that distributes chunks). ``neighbours`` (from :func:`neighbours_for`, built
+    once per frame) only makes it faster.
     """
+    nb = neighbours if neighbours is not None else neighbours_for(acc)
     out = np.empty((stop - start, resolution, resolution), np.float32)
     table = _table(samples)
     param = PARAMETRIZATIONS[parametrization]
     smp = SAMPLERS[sampler]
     if isinstance(model, AmbientOcclusion):
         md = math.inf if model.max_distance is None else model.max_distance
-        nrays = ao_chunk(acc, start, stop, resolution, resolution, param, samples, seed, smp,
-                         md, table, out)
+        nrays = ao_chunk(acc, nb.start, nb.dx, nb.dy, nb.dz, nb.r, start, stop, resolution,
+                         resolution, param, samples, seed, smp, md, table, out)
         return out, int(nrays)
-    rays = np.zeros((stop - start) * resolution * resolution, np.int64)
+    rays = np.zeros(stop - start, np.int64)
     l_ref = model.l_ref
     sun = np.asarray(model.sun.direction if model.sun else (0.0, 0.0, 1.0), np.float64)
     sun_term = model.sun.irradiance / (math.pi * l_ref) if model.sun else 0.0
-    di_chunk(acc, start, stop, resolution, resolution, param, samples, seed, smp,
+    di_chunk(acc, nb.start, nb.items, nb.dx, nb.dy, nb.dz, nb.r, nb.complete, nb.reach, start,
+             stop, resolution, resolution, param, samples, seed, smp,
              model.bounces, model.albedo, model.sky / l_ref, sun, sun_term, table, out, rays)
     return out, int(rays.sum())
 
@@ -138,6 +149,7 @@ def bake_frame(frame: Frame, model: Model, resolution: int = 16, samples: int | 
     samples = _check(model, resolution, samples, seed, parametrization, sampler)
     n = len(frame)
     acc = accel if accel is not None else _accel.build(frame)
+    nb = neighbours_for(acc)
     chunks = [(k, s, min(s + chunk_size, n)) for k, s in enumerate(range(0, n, chunk_size))]
     if pending is not None:
         want = set(int(k) for k in pending)
@@ -150,7 +162,7 @@ def bake_frame(frame: Frame, model: Model, resolution: int = 16, samples: int | 
         with _threads(threads if threads is not None else get_threads()):
             for k, s, e in chunks:
                 tex, nr = bake_chunk(acc, model, s, e, resolution, samples, seed,
-                                     parametrization, sampler)
+                                     parametrization, sampler, nb)
                 out[s:e] = tex
                 total_rays += nr
                 if on_chunk is not None:

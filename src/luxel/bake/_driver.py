@@ -13,7 +13,7 @@ import numpy as np
 from .. import accel as _accel
 from ..config import get_threads, threads as _threads
 from ..scene import Scene
-from . import _check, _params, bake_chunk
+from . import _check, _params, bake_chunk, neighbours_for
 from .models import BakeError, Model
 
 #: Particles per unit of work (and per zarr chunk of the texture array): ~1M texels, a
@@ -93,10 +93,11 @@ def bake_to_store(
                     continue
                 frame = st.scene[k]
                 acc = _accel.build(frame)
+                nb = neighbours_for(acc)
                 for c in pending:
                     s, e = writer.chunk_range(c)
                     tex, nr = bake_chunk(acc, model, s, e, resolution, samples, seed,
-                                         parametrization, sampler)
+                                         parametrization, sampler, nb)
                     writer.write_chunk(c, tex)
                     rays += nr
                     baked += 1

@@ -1,8 +1,15 @@
 """Bake kernels: one chunk of particles -> their textures. Pure functions of their inputs.
 
-Work is spread over (particle, texel) pairs, so a chunk of 4096 particles is ~1M independent
-items for numba's threads; every texel's samples are keyed by (seed, particle, texel, sample),
-so the result does not depend on the thread count or the chunk size.
+Work is spread over the particles of a chunk. Each particle draws one randomised set of S
+sample points (keyed by seed and particle index) that all of its texels share: the sample's
+position inside a texel and its local direction are then table lookups and a rotation, not
+trigonometry per sample (measured: 46 -> ~15 ns of sampling and geometry per sample). Every
+texel is still an unbiased estimate (the set is randomised per particle), and the result does
+not depend on the thread count or the chunk size.
+
+Secondary rays test the origin particle's nearest neighbours first, in one branch-free loop
+over contiguous arrays (accel/_neighbours.py), and walk the acceleration structure only when
+no neighbour settles the query.
 """
 
 from __future__ import annotations
@@ -13,13 +20,14 @@ import numba
 import numpy as np
 
 from .._rng import hash_key, uniform
-from .._sphere import cosine_direction, texel_normal
+from .._sphere import onb, ray_sphere, row_z_bounds
 from ..accel import any_hit, closest_hit
 from ..config import njit, pjit
 from ._sampling import sobol4_scrambled
 
 SAMPLER_SOBOL = 0
 SAMPLER_RANDOM = 1
+TWO_PI = 2.0 * math.pi
 
 
 @njit
@@ -31,121 +39,261 @@ def _sample4(table, key, k, sampler, m):
             uniform(key, base + np.uint64(2)), uniform(key, base + np.uint64(3)))
 
 
+@njit
+def _nb_blocked(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz, tmax):
+    """Does the ray (origin o relative to the owner's centre, unit d) meet one of the
+    neighbours s..e at 0 <= t < tmax? Branch-free over the list so that it vectorises."""
+    cnt = 0
+    for k in range(s, e):
+        ax = ndx[k] - ox
+        ay = ndy[k] - oy
+        az = ndz[k] - oz
+        b = ax * dx + ay * dy + az * dz
+        c = ax * ax + ay * ay + az * az - nr[k] * nr[k]
+        disc = b * b - c
+        t0 = b - math.sqrt(max(disc, 0.0))
+        cnt += (disc >= 0.0) & ((c <= 0.0) | ((b > 0.0) & (t0 < tmax)))
+    return cnt > 0
+
+
+@njit
+def _nb_nearest(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz):
+    """(list position, t) of the nearest neighbour hit (origin relative to the owner), or (-1, inf)."""
+    best = math.inf
+    for k in range(s, e):
+        ax = ndx[k] - ox
+        ay = ndy[k] - oy
+        az = ndz[k] - oz
+        b = ax * dx + ay * dy + az * dz
+        c = ax * ax + ay * ay + az * az - nr[k] * nr[k]
+        disc = b * b - c
+        sq = math.sqrt(max(disc, 0.0))
+        t = math.inf
+        if disc >= 0.0:
+            if c <= 0.0:
+                t = b + sq
+            elif b > 0.0:
+                t = b - sq
+        best = min(best, t)
+    if best == math.inf:
+        return -1, math.inf
+    for k in range(s, e):
+        ax = ndx[k] - ox
+        ay = ndy[k] - oy
+        az = ndz[k] - oz
+        b = ax * dx + ay * dy + az * dz
+        c = ax * ax + ay * ay + az * az - nr[k] * nr[k]
+        disc = b * b - c
+        if disc >= 0.0:
+            sq = math.sqrt(disc)
+            t = b + sq if c <= 0.0 else (b - sq if b > 0.0 else math.inf)
+            if t == best:
+                # The stable form for the hit point itself (relative coordinates).
+                return k, ray_sphere(ndx[k], ndy[k], ndz[k], nr[k], ox, oy, oz, dx, dy, dz)
+    return -1, math.inf
+
+
+@njit
+def _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, cur, ox, oy, oz, dx, dy, dz):
+    """Nearest sphere other than ``cur`` hit from o (relative to cur's centre): (index, t)."""
+    cx = np.float64(acc.centers[cur, 0])
+    cy = np.float64(acc.centers[cur, 1])
+    cz = np.float64(acc.centers[cur, 2])
+    k, t = _nb_nearest(ndx, ndy, ndz, nr, nbs[cur], nbs[cur + 1], ox, oy, oz, dx, dy, dz)
+    q = -1
+    if k >= 0:
+        q = nbi[k]
+        # Exact without the structure: a nearer sphere would be a neighbour too.
+        if t <= reach and complete[cur]:
+            return q, t
+    i, t2 = closest_hit(acc, cx + ox, cy + oy, cz + oz, dx, dy, dz, t, cur)
+    if i < 0:
+        return q, t
+    return i, t2
+
+
+@njit
+def _pattern(table, key, samples, sampler, m_bits, w):
+    """Per-particle sample tables: (S, 6) float64 of u0, cos/sin of the azimuth offset inside
+    a texel column, and the local cosine-weighted direction (lx, ly, lz)."""
+    pat = np.empty((samples, 6))
+    for k in range(samples):
+        u0, u1, u2, u3 = _sample4(table, key, k, sampler, m_bits)
+        a = TWO_PI * u1 / w
+        rr = math.sqrt(u2)
+        b = TWO_PI * u3
+        pat[k, 0] = u0
+        pat[k, 1] = math.cos(a)
+        pat[k, 2] = math.sin(a)
+        pat[k, 3] = rr * math.cos(b)
+        pat[k, 4] = rr * math.sin(b)
+        pat[k, 5] = math.sqrt(max(0.0, 1.0 - u2))
+    return pat
+
+
+@njit
+def _bounce_dirs(key, samples, bounces):
+    """(max(bounces, 1), S, 3) local cosine-weighted directions for bounce vertices 1..B."""
+    out = np.empty((max(bounces, 1), samples, 3))
+    for d in range(bounces):
+        kd = hash_key(key, d + 1, 0x5BD1E995, 0)
+        for k in range(samples):
+            u2 = uniform(kd, np.uint64(2 * k))
+            u3 = uniform(kd, np.uint64(2 * k + 1))
+            rr = math.sqrt(u2)
+            b = TWO_PI * u3
+            out[d, k, 0] = rr * math.cos(b)
+            out[d, k, 1] = rr * math.sin(b)
+            out[d, k, 2] = math.sqrt(max(0.0, 1.0 - u2))
+    return out
+
+
+@njit
+def _m_bits(samples):
+    m = 0
+    while (1 << m) < samples:
+        m += 1
+    return m
+
+
 @pjit
-def ao_chunk(acc, start, stop, h, w, param, samples, seed, sampler, max_distance, sobol_v, out):
+def ao_chunk(acc, nbs, ndx, ndy, ndz, nr, start, stop, h, w, param, samples, seed, sampler,
+             max_distance, table, out):
     """Ambient occlusion textures of particles [start, stop) into ``out`` (stop-start, h, w) f32.
 
-    T = fraction of cosine-weighted directions from uniformly spread points of the texel
-    whose ray meets no other sphere within ``max_distance``. Returns the number of rays.
+    T = fraction of cosine-weighted directions from area-uniform points of the texel whose
+    ray meets no other sphere within ``max_distance``. Returns the number of rays.
     """
     centers = acc.centers
     radii = acc.radii
-    ntex = h * w
     m = stop - start
-    m_bits = 0
-    while (1 << m_bits) < samples:
-        m_bits += 1
-    for q in numba.prange(m * ntex):
-        p = start + q // ntex
-        t = q % ntex
-        i = t // w
-        j = t % w
+    mb = _m_bits(samples)
+    for pi in numba.prange(m):
+        p = start + pi
+        pat = _pattern(table, hash_key(seed, p, 0, 0), samples, sampler, mb, w)
         cx = np.float64(centers[p, 0])
         cy = np.float64(centers[p, 1])
         cz = np.float64(centers[p, 2])
         r = np.float64(radii[p])
-        key = hash_key(seed, p, t, 0)
-        seen = 0
-        for k in range(samples):
-            u0, u1, u2, u3 = _sample4(sobol_v, key, k, sampler, m_bits)
-            nx, ny, nz = texel_normal(i, j, h, w, param, u0, u1)
-            dx, dy, dz = cosine_direction(nx, ny, nz, u2, u3)
-            if not any_hit(acc, cx + r * nx, cy + r * ny, cz + r * nz, dx, dy, dz,
-                           max_distance, p):
-                seen += 1
-        out[q // ntex, i, j] = seen / samples
-    return m * ntex * samples
+        s_ = nbs[p]
+        e_ = nbs[p + 1]
+        for i in range(h):
+            zt, zb = row_z_bounds(i, h, param)
+            for j in range(w):
+                c0 = math.cos(TWO_PI * j / w)
+                s0 = math.sin(TWO_PI * j / w)
+                seen = 0
+                for k in range(samples):
+                    nz = zt + (zb - zt) * pat[k, 0]
+                    sxy = math.sqrt(max(0.0, 1.0 - nz * nz))
+                    nx = sxy * (c0 * pat[k, 1] - s0 * pat[k, 2])
+                    ny = sxy * (s0 * pat[k, 1] + c0 * pat[k, 2])
+                    tx, ty, tz, bx, by, bz = onb(nx, ny, nz)
+                    dx = pat[k, 3] * tx + pat[k, 4] * bx + pat[k, 5] * nx
+                    dy = pat[k, 3] * ty + pat[k, 4] * by + pat[k, 5] * ny
+                    dz = pat[k, 3] * tz + pat[k, 4] * bz + pat[k, 5] * nz
+                    ox = r * nx
+                    oy = r * ny
+                    oz = r * nz
+                    if _nb_blocked(ndx, ndy, ndz, nr, s_, e_, ox, oy, oz, dx, dy, dz,
+                                   max_distance):
+                        continue
+                    if not any_hit(acc, cx + ox, cy + oy, cz + oz, dx, dy, dz, max_distance, p):
+                        seen += 1
+                out[pi, i, j] = seen / samples
+    return m * h * w * samples
 
 
 @pjit
-def di_chunk(acc, start, stop, h, w, param, samples, seed, sampler, bounces, albedo,
-             sky_term, sun, sun_term, sobol_v, out, rays):
+def di_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, w, param,
+             samples, seed, sampler, bounces, albedo, sky_term, sun, sun_term, table, out, rays):
     """Diffuse interreflection textures of particles [start, stop) into ``out``.
 
     Per sample one path: from a point of the texel, cosine-weighted directions, up to
     ``bounces`` diffuse reflections of reflectance ``albedo``; an escaping ray adds
-    ``sky_term`` (sky radiance / L_ref) times the path throughput; with ``sun_term`` > 0 the sun
-    (unit direction ``sun``) is sampled at every vertex, adding sun_term * max(n.s, 0) * V.
-    A point inside another (overlapping) sphere receives no light. ``rays`` ((stop-start)*h*w,)
-    gets the number of rays traced per texel.
+    ``sky_term`` (sky radiance / L_ref) times the path throughput; with ``sun_term`` > 0 the
+    sun (unit direction ``sun``) is sampled at every vertex, adding sun_term * max(n.s, 0) * V.
+    A point inside another (overlapping) sphere receives no light. ``rays`` (stop-start,)
+    gets the number of rays traced per particle.
     """
     centers = acc.centers
     radii = acc.radii
-    ntex = h * w
     m = stop - start
-    m_bits = 0
-    while (1 << m_bits) < samples:
-        m_bits += 1
+    mb = _m_bits(samples)
     sx, sy, sz = sun[0], sun[1], sun[2]
-    for q in numba.prange(m * ntex):
-        p = start + q // ntex
-        t = q % ntex
-        i = t // w
-        j = t % w
-        key = hash_key(seed, p, t, 0)
-        total = 0.0
+    inf = math.inf
+    for pi in numba.prange(m):
+        p = start + pi
+        key = hash_key(seed, p, 0, 0)
+        pat = _pattern(table, key, samples, sampler, mb, w)
+        bdir = _bounce_dirs(key, samples, bounces)
+        r0 = np.float64(radii[p])
         nrays = 0
-        for k in range(samples):
-            u0, u1, u2, u3 = _sample4(sobol_v, key, k, sampler, m_bits)
-            nx, ny, nz = texel_normal(i, j, h, w, param, u0, u1)
-            cur = p
-            r = np.float64(radii[p])
-            px = np.float64(centers[p, 0]) + r * nx
-            py = np.float64(centers[p, 1]) + r * ny
-            pz = np.float64(centers[p, 2]) + r * nz
-            beta = 1.0
-            pkey = hash_key(seed, p, t, k + 1)
-            for d in range(bounces + 1):
-                if sun_term > 0.0:
-                    ndots = nx * sx + ny * sy + nz * sz
-                    if ndots > 0.0:
+        for i in range(h):
+            zt, zb = row_z_bounds(i, h, param)
+            for j in range(w):
+                c0 = math.cos(TWO_PI * j / w)
+                s0 = math.sin(TWO_PI * j / w)
+                total = 0.0
+                for k in range(samples):
+                    nz = zt + (zb - zt) * pat[k, 0]
+                    sxy = math.sqrt(max(0.0, 1.0 - nz * nz))
+                    nx = sxy * (c0 * pat[k, 1] - s0 * pat[k, 2])
+                    ny = sxy * (s0 * pat[k, 1] + c0 * pat[k, 2])
+                    lx = pat[k, 3]
+                    ly = pat[k, 4]
+                    lz = pat[k, 5]
+                    cur = p
+                    rc = r0
+                    beta = 1.0
+                    for d in range(bounces + 1):
+                        # o: the vertex relative to the centre of the sphere it lies on.
+                        ox = rc * nx
+                        oy = rc * ny
+                        oz = rc * nz
+                        if sun_term > 0.0:
+                            ndots = nx * sx + ny * sy + nz * sz
+                            if ndots > 0.0:
+                                nrays += 1
+                                if not _nb_blocked(ndx, ndy, ndz, nr, nbs[cur], nbs[cur + 1],
+                                                   ox, oy, oz, sx, sy, sz, inf):
+                                    if not any_hit(acc, np.float64(centers[cur, 0]) + ox,
+                                                   np.float64(centers[cur, 1]) + oy,
+                                                   np.float64(centers[cur, 2]) + oz,
+                                                   sx, sy, sz, inf, cur):
+                                        total += beta * sun_term * ndots
+                        if d > 0:
+                            lx = bdir[d - 1, k, 0]
+                            ly = bdir[d - 1, k, 1]
+                            lz = bdir[d - 1, k, 2]
+                        tx, ty, tz, bx, by, bz = onb(nx, ny, nz)
+                        dx = lx * tx + ly * bx + lz * nx
+                        dy = lx * ty + ly * by + lz * ny
+                        dz = lx * tz + ly * bz + lz * nz
                         nrays += 1
-                        if not any_hit(acc, px, py, pz, sx, sy, sz, math.inf, cur):
-                            total += beta * sun_term * ndots
-                if d == 0:
-                    dx, dy, dz = cosine_direction(nx, ny, nz, u2, u3)
-                else:
-                    e0 = uniform(pkey, np.uint64(2 * d))
-                    e1 = uniform(pkey, np.uint64(2 * d + 1))
-                    dx, dy, dz = cosine_direction(nx, ny, nz, e0, e1)
-                nrays += 1
-                hit, th = closest_hit(acc, px, py, pz, dx, dy, dz, math.inf, cur)
-                if hit < 0:
-                    total += beta * sky_term
-                    break
-                hx = np.float64(centers[hit, 0])
-                hy = np.float64(centers[hit, 1])
-                hz = np.float64(centers[hit, 2])
-                hr = np.float64(radii[hit])
-                ox = px - hx
-                oy = py - hy
-                oz = pz - hz
-                if ox * ox + oy * oy + oz * oz < hr * hr:
-                    break  # the ray started inside an overlapping sphere: a buried point
-                if d == bounces:
-                    break
-                beta *= albedo
-                px += th * dx
-                py += th * dy
-                pz += th * dz
-                inv = 1.0 / hr
-                nx = (px - hx) * inv
-                ny = (py - hy) * inv
-                nz = (pz - hz) * inv
-                nn = 1.0 / math.sqrt(nx * nx + ny * ny + nz * nz)
-                nx *= nn
-                ny *= nn
-                nz *= nn
-                cur = hit
-        out[q // ntex, i, j] = total / samples
-        rays[q] = nrays
+                        hit, th = _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach,
+                                           cur, ox, oy, oz, dx, dy, dz)
+                        if hit < 0:
+                            total += beta * sky_term
+                            break
+                        # Hit point relative to the hit sphere's centre (small numbers).
+                        hx = np.float64(centers[cur, 0]) - np.float64(centers[hit, 0]) + ox
+                        hy = np.float64(centers[cur, 1]) - np.float64(centers[hit, 1]) + oy
+                        hz = np.float64(centers[cur, 2]) - np.float64(centers[hit, 2]) + oz
+                        hr = np.float64(radii[hit])
+                        if hx * hx + hy * hy + hz * hz < hr * hr:
+                            break  # the ray started inside an overlapping sphere: buried
+                        if d == bounces:
+                            break
+                        beta *= albedo
+                        hx += th * dx
+                        hy += th * dy
+                        hz += th * dz
+                        inv = 1.0 / math.sqrt(hx * hx + hy * hy + hz * hz)
+                        nx = hx * inv
+                        ny = hy * inv
+                        nz = hz * inv
+                        cur = hit
+                        rc = hr
+                out[pi, i, j] = total / samples
+        rays[pi] = nrays
