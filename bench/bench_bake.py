@@ -78,7 +78,7 @@ def main() -> None:
     n = len(f)
     t = time.perf_counter()
     acc = accel.build(f)
-    nb = neighbours_for(acc)
+    nbs = {m: neighbours_for(acc, m) for m in (AmbientOcclusion(), DiffuseInterreflection())}
     setup = time.perf_counter() - t
     n1m = len(examples.cracked_block(110, 110, 84)[0])
     print(f"# cracked_block(90,90,64): {n} particles, {RES}x{RES}; grid + neighbour lists "
@@ -89,6 +89,7 @@ def main() -> None:
     models = [("AO", AmbientOcclusion()), ("DI 3 bounces, sky", DiffuseInterreflection(3, 0.8))]
     for name, model in models:
         s = DEFAULT_SAMPLES[model.name]
+        nb = nbs[model]
         q, qbar = quality(acc, nb, model, idx, s)
         sp1, r1 = chunk_rate(acc, nb, model, n, s, max(2, args.chunks // 3), 1)
         spn, rn = chunk_rate(acc, nb, model, n, s, args.chunks, nt)
@@ -101,7 +102,7 @@ def main() -> None:
     if args.full_ao:
         model = AmbientOcclusion()
         t = time.perf_counter()
-        bake_frame(f, model, RES, DEFAULT_SAMPLES["ao"], 0, accel=acc, progress=False)
+        bake_frame(f, model, RES, DEFAULT_SAMPLES["ao"], 0, accel=acc, progress=True)
         dt = time.perf_counter() - t
         print(f"# full AO bake, {n} particles, {DEFAULT_SAMPLES['ao']} samples: {dt:.0f} s "
               f"(measured end to end, acceleration structures included)")

@@ -27,7 +27,14 @@ from collections.abc import Iterator
 from functools import partial
 from pathlib import Path
 
+import warnings
+
 import numba
+from numba.core.errors import NumbaIRAssumptionWarning
+
+# numba's own "internal pedantic check" fires when several copies of an inlined traversal
+# meet in one kernel; the compiled code is unaffected, so keep it from users' consoles.
+warnings.filterwarnings("ignore", category=NumbaIRAssumptionWarning)
 
 FASTMATH: frozenset[str] = frozenset({"nsz", "arcp", "contract", "afn"})
 _CACHE = os.environ.get("LUXEL_NUMBA_CACHE", "1") != "0"

@@ -31,8 +31,9 @@ __all__ = ["bake", "bake_frame", "PLTs", "AmbientOcclusion", "DiffuseInterreflec
 
 #: Samples per texel by model when ``samples=None``: the smallest counts whose RMSE against a
 #: high-sample reference is no worse than 49 independent uniformly random samples per texel
-#: (measured by bench/bench_bake.py; see docs/bake.md).
-DEFAULT_SAMPLES = {"ao": 32, "di": 32}
+#: (measured by bench/bench_bake.py on cracked blocks; see docs/bake.md): AO reaches the bar at
+#: 20 and passes it with margin at 24; DI, whose later bounces are not stratified, at ~36.
+DEFAULT_SAMPLES = {"ao": 24, "di": 40}
 
 SAMPLERS = {"sobol": SAMPLER_SOBOL, "random": SAMPLER_RANDOM}
 
@@ -99,10 +100,16 @@ def _table(samples: int) -> np.ndarray:
     return t
 
 
-def neighbours_for(acc) -> Neighbours:
-    """Neighbour lists for the bake's secondary rays (reach: one mean radius); empty lists
-    when they cannot help (very disparate radii)."""
-    nb = build_neighbours(acc.centers, acc.radii, float(np.mean(acc.radii)))
+#: Neighbour-list reach per model, in mean radii (bench: AO is fastest with short lists that
+#: stop most rays early; DI's nearest-hit queries with lists that settle more hits exactly).
+NEIGHBOUR_REACH = {"ao": 1.0, "di": 2.0}
+
+
+def neighbours_for(acc, model: Model | None = None) -> Neighbours:
+    """Neighbour lists for the bake's secondary rays; empty lists when they cannot help
+    (very disparate radii)."""
+    reach = NEIGHBOUR_REACH[model.name] if model is not None else 1.0
+    nb = build_neighbours(acc.centers, acc.radii, reach * float(np.mean(acc.radii)))
     return nb if nb is not None else empty_neighbours(len(acc.radii))
 
 
@@ -115,7 +122,7 @@ def bake_chunk(acc, model: Model, start: int, stop: int, resolution: int, sample
     executor that distributes chunks). ``neighbours`` (from :func:`neighbours_for`, built
     once per frame) only makes it faster.
     """
-    nb = neighbours if neighbours is not None else neighbours_for(acc)
+    nb = neighbours if neighbours is not None else neighbours_for(acc, model)
     out = np.empty((stop - start, resolution, resolution), np.float32)
     table = _table(samples)
     param = PARAMETRIZATIONS[parametrization]
@@ -149,7 +156,7 @@ def bake_frame(frame: Frame, model: Model, resolution: int = 16, samples: int | 
     samples = _check(model, resolution, samples, seed, parametrization, sampler)
     n = len(frame)
     acc = accel if accel is not None else _accel.build(frame)
-    nb = neighbours_for(acc)
+    nb = neighbours_for(acc, model)
     chunks = [(k, s, min(s + chunk_size, n)) for k, s in enumerate(range(0, n, chunk_size))]
     if pending is not None:
         want = set(int(k) for k in pending)

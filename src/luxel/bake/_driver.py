@@ -93,7 +93,7 @@ def bake_to_store(
                     continue
                 frame = st.scene[k]
                 acc = _accel.build(frame)
-                nb = neighbours_for(acc)
+                nb = neighbours_for(acc, model)
                 for c in pending:
                     s, e = writer.chunk_range(c)
                     tex, nr = bake_chunk(acc, model, s, e, resolution, samples, seed,

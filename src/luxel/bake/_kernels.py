@@ -58,8 +58,12 @@ def _nb_blocked(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz, tmax):
 
 @njit
 def _nb_nearest(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz):
-    """(list position, t) of the nearest neighbour hit (origin relative to the owner), or (-1, inf)."""
+    """(list position, t) of the nearest neighbour hit (origin relative to the owner), or (-1, inf).
+
+    One pass with the cheap form of the root, then the stable form for the winner only.
+    """
     best = math.inf
+    bk = -1
     for k in range(s, e):
         ax = ndx[k] - ox
         ay = ndy[k] - oy
@@ -67,30 +71,16 @@ def _nb_nearest(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz):
         b = ax * dx + ay * dy + az * dz
         c = ax * ax + ay * ay + az * az - nr[k] * nr[k]
         disc = b * b - c
-        sq = math.sqrt(max(disc, 0.0))
-        t = math.inf
-        if disc >= 0.0:
-            if c <= 0.0:
-                t = b + sq
-            elif b > 0.0:
-                t = b - sq
-        best = min(best, t)
-    if best == math.inf:
+        if disc < 0.0 or (c > 0.0 and b <= 0.0):
+            continue
+        sq = math.sqrt(disc)
+        t = b + sq if c <= 0.0 else b - sq
+        if t < best:
+            best = t
+            bk = k
+    if bk < 0:
         return -1, math.inf
-    for k in range(s, e):
-        ax = ndx[k] - ox
-        ay = ndy[k] - oy
-        az = ndz[k] - oz
-        b = ax * dx + ay * dy + az * dz
-        c = ax * ax + ay * ay + az * az - nr[k] * nr[k]
-        disc = b * b - c
-        if disc >= 0.0:
-            sq = math.sqrt(disc)
-            t = b + sq if c <= 0.0 else (b - sq if b > 0.0 else math.inf)
-            if t == best:
-                # The stable form for the hit point itself (relative coordinates).
-                return k, ray_sphere(ndx[k], ndy[k], ndz[k], nr[k], ox, oy, oz, dx, dy, dz)
-    return -1, math.inf
+    return bk, ray_sphere(ndx[bk], ndy[bk], ndz[bk], nr[bk], ox, oy, oz, dx, dy, dz)
 
 
 @njit
@@ -103,8 +93,15 @@ def _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, cur, ox, oy, oz,
     q = -1
     if k >= 0:
         q = nbi[k]
-        # Exact without the structure: a nearer sphere would be a neighbour too.
-        if t <= reach and complete[cur]:
+        # Exact without the structure when the whole segment [o, o + t d] stays within
+        # r_cur + reach of cur's centre: a sphere meeting it there is within r_cur + r_q +
+        # reach of that centre, i.e. in the list (a weaker condition than t <= reach for
+        # rays leaving at a slant).
+        ex = ox + t * dx
+        ey = oy + t * dy
+        ez = oz + t * dz
+        lim = np.float64(acc.radii[cur]) + reach
+        if complete[cur] and ex * ex + ey * ey + ez * ez <= lim * lim:
             return q, t
     i, t2 = closest_hit(acc, cx + ox, cy + oy, cz + oz, dx, dy, dz, t, cur)
     if i < 0:
@@ -133,7 +130,8 @@ def _pattern(table, key, samples, sampler, m_bits, w):
 
 @njit
 def _bounce_dirs(key, samples, bounces):
-    """(max(bounces, 1), S, 3) local cosine-weighted directions for bounce vertices 1..B."""
+    """(max(bounces, 1), S, 3) local cosine-weighted directions for bounce vertices 1..B,
+    independent uniforms per depth (stratifying them with Sobol' pairs measured no better)."""
     out = np.empty((max(bounces, 1), samples, 3))
     for d in range(bounces):
         kd = hash_key(key, d + 1, 0x5BD1E995, 0)
@@ -271,6 +269,17 @@ def di_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, 
                         dy = lx * ty + ly * by + lz * ny
                         dz = lx * tz + ly * bz + lz * nz
                         nrays += 1
+                        if d == bounces:
+                            # The last ray only has to tell sky from not-sky: any hit will do
+                            # (a buried origin counts as blocked, as it should).
+                            if not _nb_blocked(ndx, ndy, ndz, nr, nbs[cur], nbs[cur + 1],
+                                               ox, oy, oz, dx, dy, dz, inf):
+                                if not any_hit(acc, np.float64(centers[cur, 0]) + ox,
+                                               np.float64(centers[cur, 1]) + oy,
+                                               np.float64(centers[cur, 2]) + oz,
+                                               dx, dy, dz, inf, cur):
+                                    total += beta * sky_term
+                            break
                         hit, th = _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach,
                                            cur, ox, oy, oz, dx, dy, dz)
                         if hit < 0:
@@ -283,8 +292,6 @@ def di_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, 
                         hr = np.float64(radii[hit])
                         if hx * hx + hy * hy + hz * hz < hr * hr:
                             break  # the ray started inside an overlapping sphere: buried
-                        if d == bounces:
-                            break
                         beta *= albedo
                         hx += th * dx
                         hy += th * dy
