@@ -2,9 +2,12 @@
 the full set), PCA; prints a Markdown table and writes docs/compress_rd.png.
 
     python bench/bench_compress.py [--n 500000] [--textures PATH.npy] [--subset 20000]
+    python bench/bench_compress.py --store OUT.zarr [--frame 0]
 
 Textures are luxel.compress.synthetic unless --textures gives an (N, res, res) float
-array of T values (a bake). VQ codebooks are stored as uint8 (as raw textures are).
+array of T values, or --store a luxel store with baked PLTs (Store.plts(frame): the T
+values as stored, after their uint8/float16 encoding). VQ codebooks are stored as uint8
+(as raw textures are). Nothing is written into the store.
 """
 
 from __future__ import annotations
@@ -32,17 +35,38 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=500_000, help="synthetic textures")
     ap.add_argument("--textures", type=Path, help="(N, res, res) .npy of T values")
+    ap.add_argument("--store", type=Path, help="a luxel store with baked PLTs (read only)")
+    ap.add_argument("--frame", type=int, default=0, help="frame of --store (default 0)")
     ap.add_argument("--subset", type=int, default=20_000, help="textures for exact PNN")
     ap.add_argument("--ratios", default="2,4,16,64")
-    ap.add_argument("--plot", type=Path, default=Path("docs/compress_rd.png"))
+    ap.add_argument("--plot", type=Path, default=None,
+                    help="PNG of the curve (default docs/compress_rd.png for synthetic "
+                         "textures, docs/compress_rd_baked.png otherwise)")
     a = ap.parse_args(argv)
-    if a.textures:
+    if a.textures and a.store:
+        ap.error("give --textures or --store, not both")
+    if a.store:
+        import luxel.store as ls
+
+        st = ls.open(a.store)
+        t0 = time.perf_counter()
+        t, bp = st.plts(a.frame)
+        status = st.plt_status(a.frame)
+        model = bp.get("model")
+        desc = ", ".join(f"{k}={bp[k]}" for k in ("bounces", "albedo") if k in bp)
+        src = (f"{a.store} frame {a.frame % st.n_frames}: {model}"
+               f"{' ' + desc if desc else ''}, {bp.get('samples')} samples, "
+               f"{status['dtype']} texels, read in {time.perf_counter() - t0:.1f} s")
+    elif a.textures:
         t = np.load(a.textures).astype(np.float32)
         src = str(a.textures)
     else:
         t0 = time.perf_counter()
         t = synthetic.textures(a.n, seed=0)
         src = f"synthetic.textures({a.n}, seed=0), {time.perf_counter() - t0:.1f} s"
+    if a.plot is None:
+        a.plot = Path("docs/compress_rd.png" if not (a.store or a.textures)
+                      else "docs/compress_rd_baked.png")
     N, res = len(t), t.shape[-1]
     sub = t[np.random.default_rng(1).permutation(N)[:min(a.subset, N)]]
     ratios = [float(r) for r in a.ratios.split(",")]

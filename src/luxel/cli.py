@@ -144,6 +144,26 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="discard an existing bake made with other parameters")
 
+    p = sub.add_parser("compress", parents=[common], help="compress a store's baked textures",
+                       description="Compress the baked luminance textures of STORE into "
+                                   "representations stored beside them: cull (all-black "
+                                   "textures dropped, lossless), pca<K> (pca<K>-f16 with float16 "
+                                   "coefficients) and vq<RATIO>. Running it again replaces a "
+                                   "representation of the same name atomically.")
+    p.add_argument("store", help="a luxel store (.zarr) with baked PLTs")
+    p.add_argument("--pca", type=int, default=None, metavar="K",
+                   help="PCA with K basis textures (the paper: 8)")
+    p.add_argument("--pca-coefficients", choices=["uint8", "float16"], default="uint8",
+                   help="PCA coefficient storage (default uint8: same PSNR, half the bytes)")
+    p.add_argument("--vq", type=float, default=None, metavar="RATIO",
+                   help="vector quantisation with RATIO textures per codeword (e.g. 4)")
+    p.add_argument("--vq-method", choices=["fast", "exact"], default="fast",
+                   help="fast: PNN in cells (default; for large N); exact: exact PNN, O(N^2)")
+    p.add_argument("--no-cull", dest="cull", action="store_false",
+                   help="do not write the cull representation")
+    p.add_argument("--frames", default=None,
+                   help="frame K or range A:B[:STEP] (default: every frame with PLTs)")
+
     p = sub.add_parser("demo", parents=[common], help="render the built-in example",
                        description="Render the built-in cracked block with Phong and Phong + "
                                    "shadows and say where the images are.")
@@ -222,18 +242,38 @@ def _store_info(args: argparse.Namespace) -> int:
             plt = "no PLTs"
         else:
             p = status["params"]
-            m = p.get("model", {})
-            what = m.get("model", "?") + ("" if m.get("model") != "di" else
-                                          f" bounces={m.get('bounces')} albedo={m.get('albedo')}")
+            # bake params are flat ({"model": "ao", ...}); older stores nested the model
+            m = p.get("model") if isinstance(p.get("model"), dict) else p
+            what = str(m.get("model", "?"))
+            if m.get("model") == "di":
+                what += f" bounces={m.get('bounces')} albedo={m.get('albedo')}"
             state = "complete" if status["chunks_done"] == status["n_chunks"] else \
                 f"incomplete: {status['chunks_done']} of {status['n_chunks']} chunks"
             plt = (f"PLTs {what}, {status['res']}x{status['res']} {status['dtype']}, "
                    f"{p.get('samples')} samples, {state}")
-        reps = st.reps(k)
+        reps = info["frames"][k]["reps"]
         print(f"frame {k:<5} {st.frame_n(k)} particles; {plt}" + (f"; reps {', '.join(reps)}" if reps else ""))
+        for name, rep in reps.items():
+            print(f"  {name:<10} " + _rep_line(rep, status))
     if "bytes" in info:
         print(f"size        {info['bytes'] / 2**20:.1f} MiB")
     return 0
+
+
+def _rep_line(rep: dict, status: dict | None) -> str:
+    """One line about a stored representation: size, error, and whether it is stale."""
+    m = rep.get("metrics") or {}
+    p = rep.get("params") or {}
+    try:
+        text = (f"{float(m['bytes_per_particle']):.2f} B/particle, {float(m['ratio']):.1f}:1, "
+                f"PSNR {float(m['psnr']):.2f} dB, max err {float(m['max_abs_error']):.3f}")
+    except (KeyError, TypeError, ValueError):
+        text = "no metrics"
+    text += f", {rep.get('bytes', 0) / 2**10:.0f} KiB on disk"
+    src = p.get("plts")
+    if isinstance(src, dict) and (status is None or src.get("created") != status.get("created")):
+        text += "; stale: the PLTs were re-baked since (run luxel compress again)"
+    return text
 
 
 def _camera_for(args: argparse.Namespace, frame, size):
@@ -351,6 +391,36 @@ def cmd_bake(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compress(args: argparse.Namespace) -> int:
+    from .compress import compress_store
+    from .store import open as open_store
+
+    if args.pca is None and args.vq is None and not args.cull:
+        raise UsageError("nothing to do: give --pca K and/or --vq RATIO (or drop --no-cull)")
+    st = open_store(args.store, mode="r+")
+    frames = None if args.frames is None else _frame_range(args.frames, st.n_frames)
+    if frames is not None and not frames:
+        raise UsageError(f"--frames {args.frames} selects no frame (the store has {st.n_frames})")
+    res = compress_store(st, frames, pca=args.pca, pca_coefficients=args.pca_coefficients,
+                         vq=args.vq, vq_method=args.vq_method, cull=args.cull,
+                         progress=not args.quiet)
+    if args.quiet:
+        return 0
+    head = ["frame", "rep", "B/particle", "ratio", "PSNR dB", "max err", "encode s"]
+    rows = [[str(r["frame"]), r["name"], f"{r['metrics']['bytes_per_particle']:.2f}",
+             f"{r['metrics']['ratio']:.1f}", f"{float(r['metrics']['psnr']):.2f}",
+             f"{r['metrics']['max_abs_error']:.3f}", f"{r['metrics']['encode_s']:.2f}"]
+            for r in res["reps"]]
+    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(head)]
+    for line in [head] + rows:
+        print("  ".join(c.ljust(w) if i < 2 else c.rjust(w)
+                        for i, (c, w) in enumerate(zip(line, widths))).rstrip())
+    fs = res["frames"]
+    print(f"compressed {st.path}: {len(fs)} frame(s) ({fs[0]}..{fs[-1]}), "
+          f"{len(res['reps'])} representation(s), {res['seconds']:.1f} s")
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from .render import Camera, render, write_png
     from .scene import examples
@@ -373,7 +443,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"info": cmd_info, "render": cmd_render, "bake": cmd_bake, "demo": cmd_demo}
+COMMANDS = {"info": cmd_info, "render": cmd_render, "bake": cmd_bake, "compress": cmd_compress,
+            "demo": cmd_demo}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

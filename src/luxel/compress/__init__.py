@@ -8,6 +8,9 @@ Each function takes ``(N, res, res)`` float32 T values and returns a representat
 :func:`cull`   drop all-zero textures (lossless) -> :class:`Culled`
 :func:`vq`     codebook + index by Ward PNN, ``method='exact'`` or ``'fast'`` -> :class:`VQ`
 :func:`pca`    mean + K basis textures + float16/uint8 coefficients -> :class:`PCA`
+:func:`compress_store`  compress a store's baked PLTs into representations stored beside
+               them (``cull``, ``pca<K>``, ``pca<K>-f16``, ``vq<R>``); :func:`load_rep` reads
+               one back as its object (see ``docs/compress.md`` for the layout)
 :mod:`luxel.compress.synthetic`  seeded synthetic textures for tests and benchmarks
 
 PSNR uses peak 1.0 (T = 1 is level 255 of 8-bit storage); ratios compare with raw uint8
@@ -20,6 +23,8 @@ from ._common import CompressError
 from .cull import Culled, cull
 from .metrics import Metrics
 from .pca import PCA, pca
+from .store import compress_store, load_rep, rep_name
 from .vq import VQ, vq
 
-__all__ = ["CompressError", "Culled", "Metrics", "PCA", "VQ", "cull", "pca", "vq"]
+__all__ = ["CompressError", "Culled", "Metrics", "PCA", "VQ", "compress_store", "cull",
+           "load_rep", "pca", "rep_name", "vq"]
