@@ -15,6 +15,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from .. import accel as _accel
@@ -90,6 +91,10 @@ def _check(model: Model, resolution: int, samples: int | None, seed: int,
     return int(samples)
 
 
+#: Particles handed to a thread at a time: dynamic scheduling, because a particle on the
+#: surface costs several times one deep inside (static halves measured 1.45x on 2 threads).
+PARALLEL_CHUNK = 8
+
 _TABLES: dict[int, np.ndarray] = {}
 
 
@@ -129,16 +134,18 @@ def bake_chunk(acc, model: Model, start: int, stop: int, resolution: int, sample
     smp = SAMPLERS[sampler]
     if isinstance(model, AmbientOcclusion):
         md = math.inf if model.max_distance is None else model.max_distance
-        nrays = ao_chunk(acc, nb.start, nb.dx, nb.dy, nb.dz, nb.r, start, stop, resolution,
-                         resolution, param, samples, seed, smp, md, table, out)
+        with numba.parallel_chunksize(PARALLEL_CHUNK):
+            nrays = ao_chunk(acc, nb.start, nb.dx, nb.dy, nb.dz, nb.r, start, stop, resolution,
+                             resolution, param, samples, seed, smp, md, table, out)
         return out, int(nrays)
     rays = np.zeros(stop - start, np.int64)
     l_ref = model.l_ref
     sun = np.asarray(model.sun.direction if model.sun else (0.0, 0.0, 1.0), np.float64)
     sun_term = model.sun.irradiance / (math.pi * l_ref) if model.sun else 0.0
-    di_chunk(acc, nb.start, nb.items, nb.dx, nb.dy, nb.dz, nb.r, nb.complete, nb.reach, start,
-             stop, resolution, resolution, param, samples, seed, smp,
-             model.bounces, model.albedo, model.sky / l_ref, sun, sun_term, table, out, rays)
+    with numba.parallel_chunksize(PARALLEL_CHUNK):
+        di_chunk(acc, nb.start, nb.items, nb.dx, nb.dy, nb.dz, nb.r, nb.complete, nb.reach, start,
+                 stop, resolution, resolution, param, samples, seed, smp,
+                 model.bounces, model.albedo, model.sky / l_ref, sun, sun_term, table, out, rays)
     return out, int(rays.sum())
 
 
