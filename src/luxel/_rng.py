@@ -48,5 +48,5 @@ def uniform_np(seed: int, a: np.ndarray, b: np.ndarray, c: np.ndarray, dim: int)
     out = np.empty(np.broadcast(a, b, c).shape)
     aa, bb, cc = np.broadcast_arrays(a, b, c)
     for idx in np.ndindex(out.shape):
-        out[idx] = uniform(hash_key(seed, aa[idx], bb[idx], cc[idx]), dim)
+        out[idx] = uniform(np.uint64(hash_key(seed, aa[idx], bb[idx], cc[idx])), np.uint64(dim))
     return out

@@ -219,7 +219,7 @@ def bake(scene: Scene | Frame, model: Model, resolution: int = 16, samples: int 
     progress : show a progress bar (particles done, rays per second, time left)
     chunk_size : particles per unit of work
     parametrization : "latlong" (DESIGN.md) or "equal-area"
-    sampler : "sobol" (shuffled Owen-scrambled Sobol', default) or "random" (independent)
+    sampler : "sobol" (randomised Sobol' set per particle, default) or "random" (independent)
     threads : threads to use (default: the current setting)
 
     Returns

@@ -42,7 +42,8 @@ def _sample4(table, key, k, sampler, m):
 @njit
 def _nb_blocked(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz, tmax):
     """Does the ray (origin o relative to the owner's centre, unit d) meet one of the
-    neighbours s..e at 0 <= t < tmax? Branch-free over the list so that it vectorises."""
+    neighbours s..e at 0 <= t < tmax? Branch-free over the list so that it vectorises
+    (stopping early after blocks of 8 measured no faster)."""
     cnt = 0
     for k in range(s, e):
         ax = ndx[k] - ox
@@ -112,10 +113,15 @@ def _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, cur, ox, oy, oz,
 @njit
 def _pattern(table, key, samples, sampler, m_bits, w):
     """Per-particle sample tables: (S, 6) float64 of u0, cos/sin of the azimuth offset inside
-    a texel column, and the local cosine-weighted direction (lx, ly, lz)."""
+    a texel column, and the local cosine-weighted direction (lx, ly, lz).
+
+    The direction takes Sobol' dimensions 0-1, the only pair that is a (0, m, 2)-net (every
+    elementary box holds one point); the position in the texel, which matters less, takes
+    dimensions 2-3 (a (1, m, 2)-net).
+    """
     pat = np.empty((samples, 6))
     for k in range(samples):
-        u0, u1, u2, u3 = _sample4(table, key, k, sampler, m_bits)
+        u2, u3, u0, u1 = _sample4(table, key, k, sampler, m_bits)
         a = TWO_PI * u1 / w
         rr = math.sqrt(u2)
         b = TWO_PI * u3
