@@ -70,6 +70,7 @@ def main() -> None:
     ap.add_argument("--chunks", type=int, default=12)
     ap.add_argument("--subset", type=int, default=150)
     ap.add_argument("--full-ao", action="store_true")
+    ap.add_argument("--quality-only", action="store_true", help="skip the speed measurements")
     args = ap.parse_args()
     nt = max_threads()
     print(f"# bench_bake — {time.strftime('%Y-%m-%d')} — commit {commit()}")
@@ -91,6 +92,11 @@ def main() -> None:
         s = DEFAULT_SAMPLES[model.name]
         nb = nbs[model]
         q, qbar = quality(acc, nb, model, idx, s)
+        if args.quality_only:
+            rows.append([name, s, f"{q:.4f}", f"{qbar:.4f}", "yes" if q <= qbar else "NO"]
+                        + ["-"] * 5)
+            print(f"  {name} done", file=sys.stderr)
+            continue
         sp1, r1 = chunk_rate(acc, nb, model, n, s, max(2, args.chunks // 3), 1)
         spn, rn = chunk_rate(acc, nb, model, n, s, args.chunks, nt)
         rows.append([name, s, f"{q:.4f}", f"{qbar:.4f}", "yes" if q <= qbar else "NO",
