@@ -35,25 +35,9 @@ def choose_cell(centers: np.ndarray, radii: np.ndarray, lo: np.ndarray, hi: np.n
 
 
 @njit
-def _count(centers, radii, lo, inv_cell, dims, counts):
-    nx, ny, nz = dims[0], dims[1], dims[2]
-    for i in range(centers.shape[0]):
-        r = radii[i]
-        x0 = min(max(int((centers[i, 0] - r - lo[0]) * inv_cell), 0), nx - 1)
-        x1 = min(max(int((centers[i, 0] + r - lo[0]) * inv_cell), 0), nx - 1)
-        y0 = min(max(int((centers[i, 1] - r - lo[1]) * inv_cell), 0), ny - 1)
-        y1 = min(max(int((centers[i, 1] + r - lo[1]) * inv_cell), 0), ny - 1)
-        z0 = min(max(int((centers[i, 2] - r - lo[2]) * inv_cell), 0), nz - 1)
-        z1 = min(max(int((centers[i, 2] + r - lo[2]) * inv_cell), 0), nz - 1)
-        for z in range(z0, z1 + 1):
-            for y in range(y0, y1 + 1):
-                base = nx * (y + ny * z)
-                for x in range(x0, x1 + 1):
-                    counts[base + x] += 1
-
-
-@njit
-def _fill(centers, radii, lo, inv_cell, dims, start, items):
+def _scatter(centers, radii, lo, inv_cell, dims, counts, start, items, fill):
+    """Visit every cell each sphere's box touches: count references (``fill`` False, into
+    ``counts``) or write them (``fill`` True, into ``items`` at offsets ``start``)."""
     nx, ny, nz = dims[0], dims[1], dims[2]
     cursor = start[:-1].copy()
     for i in range(centers.shape[0]):
@@ -69,8 +53,11 @@ def _fill(centers, radii, lo, inv_cell, dims, start, items):
                 base = nx * (y + ny * z)
                 for x in range(x0, x1 + 1):
                     c = base + x
-                    items[cursor[c]] = i
-                    cursor[c] += 1
+                    if fill:
+                        items[cursor[c]] = i
+                        cursor[c] += 1
+                    else:
+                        counts[c] += 1
 
 
 @njit
@@ -110,11 +97,12 @@ def build_grid(centers: np.ndarray, radii: np.ndarray, per_cell: float = 1.0
     h = choose_cell(centers, radii, lo, hi, per_cell)
     dims = np.maximum(np.ceil((hi - lo) / h).astype(np.int64), 1)
     counts = np.zeros(int(np.prod(dims)), np.int64)
-    _count(centers, radii, lo, 1.0 / h, dims, counts)
+    _scatter(centers, radii, lo, 1.0 / h, dims, counts, np.zeros(1, np.int64),
+             np.zeros(0, np.int32), False)
     start = np.zeros(len(counts) + 1, np.int64)
     np.cumsum(counts, out=start[1:])
     items = np.empty(int(start[-1]), np.int32)
-    _fill(centers, radii, lo, 1.0 / h, dims, start, items)
+    _scatter(centers, radii, lo, 1.0 / h, dims, counts, start, items, True)
     spheres = np.empty((len(items), 4), np.float32)
     _gather(centers, radii, items, spheres)
     return lo, np.full(3, h), dims, start, items, spheres
