@@ -115,3 +115,39 @@ def ao_monte_carlo(centers, radii, p, h, w, samples, rng, param="latlong"):
             idx, _ = ray_spheres(o, d, c, r, skip=np.full(samples, p))
             out[i, j] = np.mean(idx < 0)
     return out
+
+
+def render_plt(camera, centers, radii, colors, textures, param="latlong", background=(1, 1, 1)):
+    """Brute-force PLT rendering: nearest sphere per pixel-centre ray, its normal, the texture
+    coordinates from np.arccos / np.arctan2, bilinear (wrap in phi, clamp in theta).
+
+    textures: (N, H, W) float T. Returns ((H, W, 3) float64 image, (H, W) hits).
+    """
+    o, d = camera.rays()
+    hh, ww = camera.height, camera.width
+    idx, t = ray_spheres(o.reshape(-1, 3), d.reshape(-1, 3), centers, radii)
+    img = np.empty((hh * ww, 3))
+    img[:] = background
+    fg = idx >= 0
+    i = idx[fg]
+    p = o.reshape(-1, 3)[fg] + t[fg, None] * d.reshape(-1, 3)[fg]
+    n = (p - centers[i]) / radii[i, None]
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    th, tw = textures.shape[1:]
+    if param == "latlong":
+        row = np.arccos(np.clip(n[:, 2], -1, 1)) / np.pi * th
+    else:
+        row = (1 - np.clip(n[:, 2], -1, 1)) / 2 * th
+    col = np.mod(np.arctan2(n[:, 1], n[:, 0]), 2 * np.pi) / (2 * np.pi) * tw
+    y, x = row - 0.5, col - 0.5
+    y0, x0 = np.floor(y), np.floor(x)
+    fy, fx = y - y0, x - x0
+    y0 = y0.astype(int)
+    x0 = x0.astype(int)
+    r0, r1 = np.clip(y0, 0, th - 1), np.clip(y0 + 1, 0, th - 1)
+    c0, c1 = x0 % tw, (x0 + 1) % tw
+    tex = np.asarray(textures, np.float64)
+    val = ((1 - fy) * (1 - fx) * tex[i, r0, c0] + (1 - fy) * fx * tex[i, r0, c1]
+           + fy * (1 - fx) * tex[i, r1, c0] + fy * fx * tex[i, r1, c1])
+    img[fg] = colors[i] * val[:, None]
+    return img.reshape(hh, ww, 3), idx.reshape(hh, ww)

@@ -6,9 +6,14 @@ Shading models
 =================  ==========================================================================
 ``phong``          ambient + Lambert + Phong specular, one directional light (no shadows)
 ``phong-shadows``  the same, with a shadow ray per lit point (the paper's baseline)
+``plt``            particle colour x T, T looked up bilinearly in the particle's baked
+                   texture (raw, culled, VQ or PCA, decoded per pixel); no secondary rays
 =================  ==========================================================================
 
-The result is a linear float32 (H, W, 3) image; :func:`write_png` encodes it as sRGB.
+The result is a linear float32 (H, W, 3) image; :func:`write_png` encodes it as sRGB. For
+``plt`` the linear value of a pixel is exactly colour x T (no exposure, no ambient term), the
+outgoing radiance of a Lambertian surface of reflectance ``colour`` under the baked lighting
+in units of the sky radiance.
 """
 
 from __future__ import annotations
@@ -29,12 +34,15 @@ from ._raycast import (SHADE_PHONG, SHADE_PHONG_SHADOWS, band_order, box_downsam
                        phong_kernel, visibility_kernel)
 from .camera import Camera
 from .colors import resolve_colors, srgb_to_linear
+from ._plt import plt_pca_kernel, plt_raw_kernel
 from .image import to_srgb8, write_npy, write_png
+from .plt import KIND_PCA, PLTSource, load_plts, plt_source
 
 __all__ = ["Camera", "Phong", "render", "SHADINGS", "write_png", "write_npy", "to_srgb8",
-           "resolve_colors"]
+           "resolve_colors", "PLTSource", "plt_source", "load_plts"]
 
-SHADINGS = {"phong": SHADE_PHONG, "phong-shadows": SHADE_PHONG_SHADOWS}
+PHONG_SHADINGS = {"phong": SHADE_PHONG, "phong-shadows": SHADE_PHONG_SHADOWS}
+SHADINGS = (*PHONG_SHADINGS, "plt")
 
 
 @dataclass(frozen=True)
@@ -110,13 +118,42 @@ def accel_for(frame: Frame) -> _accel.AccelType:
     return acc
 
 
+def _frame_and_plts(scene: object, frame: int, shading: str, plts: object
+                    ) -> tuple[Frame, PLTSource | None]:
+    """The frame to render and, for ``plt``, its textures (see :func:`render`)."""
+    from ..store import Store
+
+    src = None
+    if isinstance(scene, Store):
+        f = scene.scene[frame]
+        if shading == "plt":
+            if plts is None or isinstance(plts, str):
+                src = load_plts(scene, frame, plts or "raw")
+            else:
+                src = plt_source(plts)
+        return f, src
+    f = scene[frame] if isinstance(scene, Scene) else scene
+    if not isinstance(f, Frame):
+        raise RenderError(f"render needs a luxel Scene, Frame or Store, got {type(scene).__name__}")
+    if shading == "plt":
+        if plts is None:
+            raise RenderError("shading 'plt' needs textures: plts=(N, res, res) array, baked "
+                              "PLTs, a compressed representation, or render a Store")
+        if isinstance(plts, str):
+            raise RenderError(f"plts={plts!r} names a representation; render the Store "
+                              "(luxel.open(path)) to use it")
+        src = plt_source(plts)
+    return f, src
+
+
 def render(
-    scene: Scene | Frame,
+    scene: "Scene | Frame | object",
     camera: Camera | None = None,
     shading: str = "phong",
     colors: object = None,
     *,
     frame: int = 0,
+    plts: object = None,
     cmap: str = "viridis",
     color_range: npt.ArrayLike | None = None,
     phong: Phong | None = None,
@@ -131,12 +168,18 @@ def render(
 
     Parameters
     ----------
-    scene : Scene or Frame
+    scene : Scene, Frame, or a :class:`luxel.store.Store` (its scene, and its textures for
+        ``plt``)
     camera : Camera, optional — default :meth:`Camera.fit` (800 x 600)
-    shading : "phong" or "phong-shadows"
+    shading : "phong", "phong-shadows" or "plt"
     colors : see :func:`luxel.render.colors.resolve_colors` (None, "type", an attribute
         name, 3 linear RGB numbers, or (N, 3) linear RGB)
-    frame : int — which frame of a Scene
+    frame : int — which frame of a Scene or Store
+    plts : for ``plt``: (N, res, res) float array of T, :class:`luxel.bake.PLTs`, a
+        compressed representation (Culled, VQ, PCA), a :class:`PLTSource`; or, rendering a
+        Store, a representation name ("raw" (default), "cull", "vq4", "pca8", or "vq" /
+        "pca" for the only one of that kind). Arrays are taken as lat-long; use
+        :func:`plt_source` (``parametrization="equal-area"``) otherwise.
     cmap, color_range : colormap name and (lo, hi) when colouring by an attribute
     phong : Phong parameters (light, weights)
     background : 3 floats, linear RGB (default white)
@@ -151,11 +194,12 @@ def render(
     -------
     image : (H, W, 3) float32 linear RGB; and ``hits`` (H, W) int32 (-1: background) if asked
     """
-    f = scene[frame] if isinstance(scene, Scene) else scene
-    if not isinstance(f, Frame):
-        raise RenderError(f"render needs a luxel Scene or Frame, got {type(scene).__name__}")
     if shading not in SHADINGS:
         raise RenderError(f"unknown shading {shading!r}; choose from {', '.join(SHADINGS)}")
+    f, src = _frame_and_plts(scene, frame, shading, plts)
+    if src is not None and src.n != len(f):
+        raise RenderError(f"the textures ({src.name}) are for {src.n} particles, the frame "
+                          f"has {len(f)}")
     if camera is None:
         camera = Camera.fit(f)
     ph = phong or Phong()
@@ -191,8 +235,15 @@ def render(
         depth = np.empty((hs, ws), np.float64)
         visibility_kernel(acc, raster, bands, 4, hits, depth)
         shaded = image if ss == 1 else np.empty((hs, ws, 3), np.float32)
-        phong_kernel(acc, raster, hits, depth, cols, bg, SHADINGS[shading], params, light,
-                     bands, 4, shaded)
+        if src is None:
+            phong_kernel(acc, raster, hits, depth, cols, bg, PHONG_SHADINGS[shading], params,
+                         light, bands, 4, shaded)
+        elif src.kind == KIND_PCA:
+            plt_pca_kernel(raster, hits, depth, acc.centers, acc.radii, cols, bg, src.planes,
+                           src.coef, src.index, src.res, src.res, src.param, bands, 4, shaded)
+        else:
+            plt_raw_kernel(raster, hits, depth, acc.centers, acc.radii, cols, bg, src.tex,
+                           src.index, src.factor, src.res, src.res, src.param, bands, 4, shaded)
         if ss > 1:
             box_downsample(shaded, ss, image)
             hits = np.ascontiguousarray(hits[ss // 2::ss, ss // 2::ss])

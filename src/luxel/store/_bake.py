@@ -244,9 +244,10 @@ def plt_status(store: "Store", frame: int) -> dict[str, Any] | None:
     return attrs
 
 
-def read_plts(store: "Store", frame: int, allow_incomplete: bool
+def read_plts(store: "Store", frame: int, allow_incomplete: bool, decode: bool = True
               ) -> tuple[np.ndarray, dict] | tuple[np.ndarray, dict, np.ndarray]:
-    """See :meth:`Store.plts`."""
+    """See :meth:`Store.plts`. With ``decode=False`` the stored encoding is returned as is
+    (uint8 codes, T = code * scale / 255, or float16), a quarter of the float32 memory."""
     k = store._check_frame(frame)
     attrs = _read_attrs(store, k)
     if attrs is None:
@@ -264,14 +265,15 @@ def read_plts(store: "Store", frame: int, allow_incomplete: bool
                              f"of {n_chunks} chunks done; run `luxel bake` again to finish")
         tex = g["textures"]
         res = int(attrs["res"])
-        out = np.zeros((n, res, res), dtype=np.float32)
-        factor = float(attrs["scale"]) / 255.0
+        u8 = attrs["dtype"] == "uint8"
+        out = np.zeros((n, res, res), dtype=np.float32 if decode else tex.dtype)
+        factor = float(attrs["scale"]) / 255.0 if decode else 1.0
         # Decode in slabs of whole chunks (~32 MB of uint8) to bound the temporary memory.
         slab = max(1, (32 << 20) // max(1, cs * res * res)) * cs
         for s in range(0, n, slab):
             e = min(n, s + slab)
             raw = tex[s:e]
-            out[s:e] = raw * factor if attrs["dtype"] == "uint8" else raw
+            out[s:e] = raw * factor if (u8 and decode) else raw
         if not done.all():
             # A chunk written without its flag (killed in between) is not trusted.
             for c in np.flatnonzero(~done):

@@ -101,7 +101,7 @@ class Store:
                              "(open it with mode='r+')")
 
     # -- PLTs and representations (implemented in _bake and _reps) -------------------------
-    def plts(self, frame: int = 0, *, allow_incomplete: bool = False
+    def plts(self, frame: int = 0, *, allow_incomplete: bool = False, decode: bool = True
              ) -> tuple[np.ndarray, dict] | tuple[np.ndarray, dict, np.ndarray]:
         """Decoded textures of a frame: ``(textures, params)``.
 
@@ -109,11 +109,13 @@ class Store:
         ``u8 / 255 * scale``), ``params`` the dict given to :meth:`begin_bake`. StoreError if
         the frame has no PLTs or its bake is incomplete; with ``allow_incomplete=True`` returns
         ``(textures, params, done)`` instead, where textures of unfinished chunks are zero and
-        ``done`` is an (N,) bool mask of the particles whose chunk is finished.
+        ``done`` is an (N,) bool mask of the particles whose chunk is finished. With
+        ``decode=False`` the textures come in the stored dtype (uint8 codes: T = code *
+        ``plt_status(frame)["scale"]`` / 255; or float16), a quarter of the float32 memory.
         """
         from ._bake import read_plts
 
-        return read_plts(self, frame, allow_incomplete)
+        return read_plts(self, frame, allow_incomplete, decode)
 
     def plt_status(self, frame: int = 0) -> dict[str, Any] | None:
         """The PLT attributes of a frame plus ``chunks_done``, or None if it has no PLTs."""
