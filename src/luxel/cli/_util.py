@@ -1,0 +1,131 @@
+"""Helpers shared by the subcommands: parsing of option values, frame ranges, progress bars.
+
+Nothing here imports numpy or numba at module level, so that ``luxel --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+class UsageError(Exception):
+    """A command-line value that cannot be parsed or options that do not fit together
+    (exit status 2)."""
+
+
+def floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    """'1,2,3' -> (1.0, 2.0, 3.0); exactly ``n`` numbers or a UsageError naming ``what``."""
+    try:
+        vals = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise UsageError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
+    if len(vals) != n:
+        raise UsageError(f"{what} must be {n} comma-separated numbers, got {text!r}")
+    return vals
+
+
+def size(text: str) -> tuple[int, int]:
+    """'1024x768' -> (1024, 768) (width, height in pixels)."""
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--size must look like 1024x768, got {text!r}") from None
+    if w < 1 or h < 1:
+        raise UsageError(f"--size must be positive, got {text!r}")
+    return w, h
+
+
+def frame_range(text: str | None, n: int, source: str = "the file") -> list[int]:
+    """'K', 'A:B' or 'A:B:S' -> frame indices of data with ``n`` frames (default: [0]).
+
+    Python slice semantics, negative indices from the end, except that an explicit stop
+    beyond the data is an error rather than silently shortened: ``--frames 0:100`` on 40
+    frames is almost always a mistake, and a movie 60 frames short is an expensive way to
+    find out. ``source`` names the data in the messages ("FILE", "the store ...").
+    """
+    if text is None:
+        return [0]
+    try:
+        if ":" in text:
+            parts = [int(p) if p.strip() else None for p in text.split(":")]
+            if len(parts) > 3:
+                raise ValueError
+            if len(parts) == 3 and parts[2] == 0:
+                raise UsageError(f"--frames {text}: the step must not be 0")
+            stop = parts[1]
+            if stop is not None and stop > n:
+                raise UsageError(f"--frames {text} goes beyond the data: {source} has {n} "
+                                 f"frame(s) (0..{n - 1})")
+            return list(range(n))[slice(*parts)]
+        k = int(text)
+    except ValueError:
+        raise UsageError(f"--frames must be K or A:B[:STEP], got {text!r}") from None
+    if not -n <= k < n:
+        raise UsageError(f"frame {k} is out of range: {source} has {n} frame(s)")
+    return [k % n]
+
+
+def is_store(path: str | Path) -> bool:
+    """Whether ``path`` is a luxel/Zarr store directory (rather than a particle file)."""
+    p = Path(path)
+    return p.is_dir() and (p / "zarr.json").exists()
+
+
+def read_options(p: argparse.ArgumentParser) -> None:
+    """Options of commands that read particle files (``--format``, ``--radius``)."""
+    p.add_argument("--format", default=None, help="file format (default: from suffix and content)")
+    p.add_argument("--radius", type=float, default=None,
+                   help="radius for files without radii (default 1.0, with a warning)")
+
+
+def model_options(p: argparse.ArgumentParser, defaults: bool) -> None:
+    """The shading-model options shared by ``bake`` and the reference shadings of ``render``.
+
+    With ``defaults=False`` every option defaults to None, so a command can tell whether it
+    was given (and refuse options that do not apply to the chosen shading).
+    """
+    d = (lambda v: v) if defaults else (lambda v: None)
+    p.add_argument("--bounces", type=int, default=d(3), help="di: diffuse bounces (default 3)")
+    p.add_argument("--albedo", type=float, default=d(0.8),
+                   help="di: particle reflectance (default 0.8)")
+    p.add_argument("--sky", type=float, default=d(1.0), help="di: sky radiance (default 1)")
+    p.add_argument("--sun", default=None, metavar="X,Y,Z:E",
+                   help="di: a directional light towards X,Y,Z with irradiance E "
+                        "(default E = pi, what the whole sky gives)")
+    p.add_argument("--max-distance", type=float, default=None,
+                   help="ao: ignore occluders farther than this (world units)")
+
+
+def model_from_args(kind: str, args: argparse.Namespace):
+    """``luxel.AmbientOcclusion`` (kind "ao") or ``DiffuseInterreflection`` ("di") from the
+    options of :func:`model_options`; options of the other model are a UsageError."""
+    import math
+
+    from ..bake import AmbientOcclusion, DiffuseInterreflection, Sun
+
+    flag = "--model" if getattr(args, "command", "") == "bake" else "--shading"
+    if kind == "ao":
+        if args.sun:
+            raise UsageError(f"--sun needs {flag} {'di' if flag == '--model' else 'reference-di'}")
+        return AmbientOcclusion(args.max_distance)
+    if args.max_distance is not None:
+        raise UsageError(f"--max-distance applies to {flag} "
+                         f"{'ao' if flag == '--model' else 'reference-ao'}")
+    sun = None
+    if args.sun:
+        d, _, e = args.sun.partition(":")
+        sun = Sun(floats(d, 3, "--sun direction"),
+                  float(floats(e, 1, "--sun irradiance")[0]) if e else math.pi)
+    return DiffuseInterreflection(3 if args.bounces is None else args.bounces,
+                                  0.8 if args.albedo is None else args.albedo,
+                                  1.0 if args.sky is None else args.sky, sun)
+
+
+def progress(total: int, desc: str, quiet: bool, unit: str = "frame"):
+    """A tqdm bar on stderr (disabled with -q or for a single item)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit=unit, disable=quiet or total <= 1,
+                file=sys.stderr, dynamic_ncols=True)
