@@ -1,0 +1,54 @@
+"""``luxel view STORE``: the interactive viewer in the browser (see docs/view.md)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(sub, common: argparse.ArgumentParser) -> None:
+    """Add the ``view`` subcommand to ``sub``."""
+    p = sub.add_parser("view", parents=[common], help="open the interactive viewer in the browser",
+                       description="Serve the WebGL2 viewer for a store (or a particle file) on "
+                                   "a local web server and open it in the browser.")
+    p.add_argument("store", help="a luxel store (OUT.zarr) or any particle file luxel reads")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1: this machine only; use an SSH "
+                        "tunnel to view from elsewhere)")
+    p.add_argument("--port", type=int, default=0, help="TCP port (default: any free port)")
+    p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.add_argument("--mode", choices=("plt", "phong", "phong-shadows"), default=None,
+                   help="initial lighting mode (default: plt when the store has textures)")
+    p.add_argument("--render", choices=("auto", "client", "server"), default="auto",
+                   help="where frames are drawn: the browser's WebGL, the server's CPU "
+                        "renderer, or auto (server when the browser's WebGL is software)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Serve until Ctrl-C; exit status 0."""
+    from ..config import threads
+    from ..view import serve
+    from ._util import is_store
+
+    data = args.store
+    if not is_store(data):
+        from ..io import read
+
+        data = read(data)
+    if not 0 <= args.port <= 65535:
+        from ._util import UsageError
+
+        raise UsageError(f"--port must be in 0..65535, got {args.port}")
+    query = "&".join(f"{k}={v}" for k, v in (("mode", args.mode), ("render", args.render))
+                     if v is not None and not (k == "render" and v == "auto"))
+    with threads(args.threads) if args.threads else _nothing():
+        serve(data, host=args.host, port=args.port, open_browser=not args.no_browser,
+              query=query)
+    return 0
+
+
+class _nothing:
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: object) -> None:
+        return None

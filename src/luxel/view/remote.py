@@ -1,0 +1,208 @@
+"""Server-side rendering for the viewer: the numba renderer draws, the browser only shows JPEGs.
+
+For machines without a usable GPU (a cluster node reached through an SSH tunnel, a browser
+with software WebGL): the page sends its view as JSON over a WebSocket, the server renders it
+with :func:`luxel.render` into a reused buffer, encodes it as JPEG (or PNG, lossless, for
+tests) and sends it back. Only the newest request is rendered: requests that arrive while a
+frame is being made replace each other, so a fast-moving mouse never builds a queue.
+
+A request (all keys optional but ``eye`` and ``target``)::
+
+    {"frame": 0, "mode": "plt" | "phong" | "phong-shadows", "rep": "raw" | "vq4" | ...,
+     "eye": [x, y, z], "target": [x, y, z], "up": [0, 0, 1], "fov": 30,
+     "width": 1024, "height": 1024, "color_by": "type" | "none" | ATTRIBUTE,
+     "cmap": "viridis", "range": [lo, hi] | null, "format": "jpeg" | "png", "quality": 85,
+     "id": 17}
+
+A reply is one binary message: a little-endian uint32 header length, the header (UTF-8
+JSON: ``id``, ``width``, ``height``, ``render_ms``, ``encode_ms``, ``mode``, ``error``), then
+the image bytes.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import struct
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from ..errors import LuxelError
+from .data import Source, ViewError
+
+MODES = ("plt", "phong", "phong-shadows")
+MAX_EDGE = 4096
+
+
+def _vec(req: dict, key: str, default: Any = None) -> tuple[float, float, float]:
+    v = req.get(key, default)
+    if v is None:
+        raise ViewError(f"request needs {key!r}", 400)
+    try:
+        a = [float(x) for x in v]
+    except (TypeError, ValueError):
+        raise ViewError(f"{key!r} must be 3 numbers", 400) from None
+    if len(a) != 3 or not all(math.isfinite(x) for x in a):
+        raise ViewError(f"{key!r} must be 3 finite numbers", 400)
+    return a[0], a[1], a[2]
+
+
+def _int(req: dict, key: str, default: int, lo: int, hi: int) -> int:
+    v = req.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v or not lo <= v <= hi:
+        raise ViewError(f"{key!r} must be an integer in [{lo}, {hi}], got {v!r}", 400)
+    return int(v)
+
+
+def camera_from_request(req: dict):
+    """The :class:`luxel.Camera` of a request (ViewError 400 if malformed)."""
+    from ..render import Camera
+
+    eye, target = _vec(req, "eye"), _vec(req, "target")
+    up = _vec(req, "up", (0.0, 0.0, 1.0))
+    fov = req.get("fov", 30.0)
+    if not isinstance(fov, (int, float)) or not 0.1 <= fov <= 179:
+        raise ViewError(f"'fov' must be in [0.1, 179] degrees, got {fov!r}", 400)
+    w = _int(req, "width", 1024, 16, MAX_EDGE)
+    h = _int(req, "height", 1024, 16, MAX_EDGE)
+    try:
+        return Camera(eye, target, up, float(fov), w, h)
+    except LuxelError as exc:
+        raise ViewError(str(exc), 400) from None
+
+
+class RemoteRenderer:
+    """Renders viewer requests for one :class:`Source` (shared by all connections)."""
+
+    def __init__(self, source: Source) -> None:
+        self.source = source
+        self._lock = threading.Lock()
+        self._colors: dict[tuple, np.ndarray] = {}
+        self._plts: dict[tuple, Any] = {}
+        self._buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+    def _colors_for(self, k: int, by: str, cmap: str, rng) -> np.ndarray:
+        from ..render.colors import resolve_colors
+
+        key = (k, by, cmap, None if rng is None else tuple(rng))
+        c = self._colors.get(key)
+        if c is None:
+            f = self.source.frame(k)
+            colors = None if by in ("", "auto") else (
+                np.asarray(self._default(), np.float64) if by == "none" else by)
+            try:
+                c = resolve_colors(f, colors, cmap, rng)
+            except LuxelError as exc:
+                raise ViewError(str(exc), 400) from None
+            if len(self._colors) > 8:
+                self._colors.clear()
+            self._colors[key] = c
+        return c
+
+    @staticmethod
+    def _default() -> np.ndarray:
+        from ..render.colors import DEFAULT_SRGB, srgb_to_linear
+
+        return srgb_to_linear(DEFAULT_SRGB)
+
+    def _plts_for(self, k: int, rep: str):
+        """The PLTSource of frame ``k`` in representation ``rep`` (two kept)."""
+        key = (k, rep)
+        obj = self._plts.get(key)
+        if obj is None:
+            from ..render import load_plts
+
+            if rep not in self.source.reps(k):
+                raise ViewError(f"frame {k} has no texture representation {rep!r}", 400)
+            # A PLTSource keeps uint8 codes / codebooks / PCA planes and the bake's
+            # parametrization, so the CPU image matches what the shader draws.
+            obj = load_plts(self.source.store, k, rep)
+            if len(self._plts) >= 2:
+                self._plts.clear()
+            self._plts[key] = obj
+        return obj
+
+    def render(self, req: dict) -> tuple[dict, bytes]:
+        """(header, image bytes) for one request; errors become ``header["error"]``."""
+        header: dict[str, Any] = {"id": req.get("id")}
+        try:
+            header.update(self._render(req))
+            return header, header.pop("_bytes")
+        except (ViewError, LuxelError) as exc:
+            header["error"] = str(exc)
+            return header, b""
+
+    def _render(self, req: dict) -> dict:
+        from ..render import render
+        from ..render import accel_for
+        from ._encode import srgb8
+
+        if not isinstance(req, dict):
+            raise ViewError("request must be a JSON object", 400)
+        k = req.get("frame", 0)
+        if isinstance(k, bool) or not isinstance(k, int):
+            raise ViewError(f"'frame' must be an integer, got {k!r}", 400)
+        self.source.check_frame(k)
+        mode = req.get("mode", "phong")
+        if mode not in MODES:
+            raise ViewError(f"unknown mode {mode!r}; choose from {', '.join(MODES)}", 400)
+        cam = camera_from_request(req)
+        by = str(req.get("color_by", "auto"))
+        cmap = str(req.get("cmap", "viridis"))
+        rng = req.get("range")
+        if rng is not None:
+            try:
+                rng = [float(rng[0]), float(rng[1])]
+            except (TypeError, ValueError, IndexError):
+                raise ViewError("'range' must be [lo, hi]", 400) from None
+        fmt = req.get("format", "jpeg")
+        if fmt not in ("jpeg", "png"):
+            raise ViewError(f"'format' must be 'jpeg' or 'png', got {fmt!r}", 400)
+        quality = _int(req, "quality", 85, 10, 100)
+        f = self.source.frame(k)
+        cols = self._colors_for(k, by, cmap, rng)
+        kw: dict[str, Any] = {}
+        if mode == "plt":
+            kw["plts"] = self._plts_for(k, str(req.get("rep", "raw")))
+        t0 = time.perf_counter()
+        with self._lock:  # one render at a time: the kernels already use every core
+            key = (cam.height, cam.width)
+            if key not in self._buffers:
+                self._buffers = {key: (np.empty((cam.height, cam.width, 3), np.float32),
+                                       np.empty((cam.height, cam.width, 3), np.uint8))}
+            buf, rgb = self._buffers[key]
+            try:
+                render(f, cam, mode, colors=cols, accel=accel_for(f), out=buf, **kw)
+            except TypeError as exc:  # a renderer without the plt mode's keywords
+                raise ViewError(f"the server's renderer cannot draw {mode!r}: {exc}", 400) from None
+            t1 = time.perf_counter()
+            srgb8(buf, rgb)
+            data = encode(rgb, fmt, quality)
+        t2 = time.perf_counter()
+        return {"width": cam.width, "height": cam.height, "mode": mode, "format": fmt,
+                "render_ms": round((t1 - t0) * 1e3, 2), "encode_ms": round((t2 - t1) * 1e3, 2),
+                "_bytes": data}
+
+
+def encode(rgb: np.ndarray, fmt: str = "jpeg", quality: int = 85) -> bytes:
+    """(H, W, 3) uint8 -> JPEG or PNG bytes (Pillow)."""
+    from PIL import Image
+
+    bio = io.BytesIO()
+    im = Image.fromarray(rgb, "RGB")
+    if fmt == "png":
+        im.save(bio, format="PNG", compress_level=1)
+    else:
+        # 4:2:0 subsampling halves the bytes; particle edges stay sharp at quality 85.
+        im.save(bio, format="JPEG", quality=quality)
+    return bio.getvalue()
+
+
+def pack(header: dict, data: bytes) -> bytes:
+    """One reply message: uint32 header length, JSON header, image bytes."""
+    h = json.dumps(header).encode()
+    return struct.pack("<I", len(h)) + h + data

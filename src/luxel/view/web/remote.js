@@ -1,0 +1,70 @@
+// remote.js — server-side rendering: send the view over a WebSocket, show the JPEGs that come
+// back. At most one request is in flight; a view changed meanwhile is sent when the frame
+// arrives, so the stream runs as fast as the server renders and never queues stale views.
+
+export class RemoteRenderer {
+  constructor(canvas, url) {
+    this.canvas = canvas;
+    this.ctx = canvas.getContext('2d');
+    this.url = url;
+    this.pending = null;     // newest view not yet sent
+    this.inFlight = false;
+    this.frames = 0;
+    this.last = null;        // header of the last frame shown
+    this.onframe = null;
+    this.onerror = null;
+    this.id = 0;
+    this.connect();
+  }
+
+  connect() {
+    this.ready = new Promise((resolve, reject) => {
+      const ws = new WebSocket(this.url);
+      ws.binaryType = 'arraybuffer';
+      ws.onopen = () => { this.ws = ws; resolve(); this.flush(); };
+      ws.onerror = () => reject(new Error('the server-side renderer is unreachable'));
+      ws.onclose = () => { this.ws = null; this.inFlight = false; };
+      ws.onmessage = (ev) => this.receive(ev.data);
+    });
+    return this.ready;
+  }
+
+  request(view) {
+    this.pending = view;
+    this.flush();
+  }
+
+  flush() {
+    if (!this.ws || this.inFlight || !this.pending) return;
+    const v = { ...this.pending, id: ++this.id };
+    this.pending = null;
+    this.inFlight = true;
+    this.ws.send(JSON.stringify(v));
+  }
+
+  async receive(buf) {
+    const n = new DataView(buf).getUint32(0, true);
+    const header = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n)));
+    try {
+      if (header.error) {
+        if (this.onerror) this.onerror(header.error);
+      } else {
+        const blob = new Blob([new Uint8Array(buf, 4 + n)], { type: `image/${header.format}` });
+        const bmp = await createImageBitmap(blob);
+        if (this.canvas.width !== bmp.width || this.canvas.height !== bmp.height) {
+          this.canvas.width = bmp.width; this.canvas.height = bmp.height;
+        }
+        this.ctx.drawImage(bmp, 0, 0);
+        bmp.close();
+        this.frames++;
+        this.last = header;
+        if (this.onframe) this.onframe(header);
+      }
+    } finally {
+      this.inFlight = false;
+      this.flush();
+    }
+  }
+
+  close() { if (this.ws) this.ws.close(); }
+}
