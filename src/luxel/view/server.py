@@ -281,7 +281,7 @@ class ViewServer:
         self.host, self.port = host, self._sock.getsockname()[1]
         loop = host in LOOPBACK
         app = make_app(self.source, loopback_only=loop)
-        config = uvicorn.Config(app, log_level="warning", ws="websockets", lifespan="off",
+        config = uvicorn.Config(app, log_level="warning", ws="websockets-sansio", lifespan="off",
                                 timeout_graceful_shutdown=1)
         self._server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None
