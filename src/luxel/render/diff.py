@@ -11,8 +11,10 @@ Definitions (all on linear RGB images (H, W, 3), as ``render`` returns and ``--n
 * **SSIM** (Wang et al. 2004, scikit-image's ``structural_similarity`` with the paper's
   Gaussian window, sigma 1.5, ``data_range`` = 1) on the **sRGB-encoded** clipped images —
   SSIM models the perceived structure of a *displayed* image, so it gets display values —
-  computed per channel, then averaged over the foreground pixels of its per-pixel map.
-  Windows near the silhouette include background pixels, as for any masked SSIM.
+  computed per channel, then averaged over the foreground pixels of its per-pixel map that
+  lie at least 5 pixels inside the image (as scikit-image's own mean; images must be at
+  least 11 x 11). Windows near the silhouette include background pixels, as for any
+  masked SSIM.
 * **Foreground**: pixels that are not exactly the background colour in A or in B
   (``mask_from="both"``, the default), or in A only / B only; or an explicit boolean mask
   (H, W); or hits arrays (H, W) int (-1 = background, as ``render(..., return_hits=True)``
@@ -30,6 +32,9 @@ import numpy.typing as npt
 from ..errors import RenderError
 
 __all__ = ["DiffResult", "diff", "foreground_mask"]
+
+#: Side of scikit-image's Gaussian SSIM window for sigma = 1.5: 2 * int(3.5 * 1.5 + 0.5) + 1.
+_SSIM_WIN = 11
 
 
 @dataclass(frozen=True)
@@ -172,18 +177,25 @@ def diff(a: npt.ArrayLike, b: npt.ArrayLike, mask: object = None, *,
     err = np.sqrt(np.mean(d * d, axis=2))
     err[~m] = 0.0
     if n == 0:
-        raise RenderError("the images have no foreground pixel to compare (both are all "
-                          "background)")
+        raise RenderError("no foreground pixel to compare (every pixel is the background "
+                          "colour, or the mask is empty)")
     mse = float(np.mean(d[m] ** 2))
     rmse = math.sqrt(mse)
     psnr = math.inf if mse == 0 else 20.0 * math.log10(peak / rmse)
     h, w = A.shape[:2]
-    if min(h, w) < 7:
-        raise RenderError(f"SSIM needs images of at least 7x7 pixels, got {w}x{h}")
+    if min(h, w) < _SSIM_WIN:
+        raise RenderError(f"SSIM needs images of at least {_SSIM_WIN}x{_SSIM_WIN} pixels, "
+                          f"got {w}x{h}")
     sa, sb = linear_to_srgb(ca / peak), linear_to_srgb(cb / peak)
     _, smap = structural_similarity(sa, sb, channel_axis=2, data_range=1.0, full=True,
                                     gaussian_weights=True, sigma=1.5,
                                     use_sample_covariance=False)
-    ssim = float(np.mean(smap[m]))
+    # Like scikit-image's own mean, leave out the border where the window hangs off the
+    # image (its values there come from reflected padding), unless that leaves nothing.
+    pad = (_SSIM_WIN - 1) // 2
+    inner = np.zeros_like(m)
+    inner[pad:h - pad, pad:w - pad] = True
+    sm = m & inner if (m & inner).any() else m
+    ssim = float(np.mean(smap[sm]))
     return DiffResult(rmse=rmse, psnr=psnr, ssim=ssim, max_abs_error=float(np.abs(d[m]).max()),
                       n_foreground=n, n_pixels=h * w, peak=peak, error=err, mask=m)
