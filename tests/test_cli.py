@@ -97,3 +97,26 @@ def test_console_script_demo(tmp_path):
     assert all(str(p.resolve()) in r.stdout for p in pngs)
     im = np.asarray(Image.open(pngs[0]))
     assert im.shape == (768, 1024, 3)
+
+
+def test_commands_are_modules_with_add_parser_and_run():
+    import importlib
+
+    import luxel.cli as cli
+
+    for name in cli.COMMANDS:
+        mod = importlib.import_module(f"luxel.cli.{name}")
+        assert callable(mod.add_parser) and callable(mod.run), name
+    sub = next(a for a in cli.parser()._actions if a.dest == "command")
+    assert list(sub.choices)[:len(cli.COMMANDS)] == list(cli.COMMANDS)
+
+
+def test_optional_command_may_be_absent(monkeypatch, capsys):
+    import luxel.cli as cli
+
+    monkeypatch.setattr(cli, "OPTIONAL_COMMANDS", ("no_such_command",))
+    sub = next(a for a in cli.parser()._actions if a.dest == "command")
+    assert "no_such_command" not in sub.choices and "render" in sub.choices
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and "luxel" in capsys.readouterr().out
