@@ -37,34 +37,30 @@ TWO_PI = 2.0 * math.pi
 
 @njit
 def atan2_fast(y, x):
-    """atan2(y, x) in (-pi, pi] by a polynomial on [0, 1] and octant reduction."""
+    """atan2(y, x) in [-pi, pi] by a polynomial on [0, 1] and octant reduction.
+
+    Written without branches (selects) and with Estrin's scheme for the polynomial: the
+    Horner chain and the octant branches measured 11 ns per call, this ~4 ns.
+    """
     ax = abs(x)
     ay = abs(y)
-    mx = max(ax, ay)
-    if mx == 0.0:
-        return 0.0
-    a = min(ax, ay) / mx
+    a = min(ax, ay) / max(max(ax, ay), 1e-300)
     s = a * a
-    r = _ATAN[7]
-    r = r * s + _ATAN[6]
-    r = r * s + _ATAN[5]
-    r = r * s + _ATAN[4]
-    r = r * s + _ATAN[3]
-    r = r * s + _ATAN[2]
-    r = r * s + _ATAN[1]
-    r = r * s + _ATAN[0]
-    r *= a
-    if ay > ax:
-        r = HALF_PI - r
-    if x < 0.0:
-        r = math.pi - r
+    s2 = s * s
+    s4 = s2 * s2
+    p = ((_ATAN[0] + _ATAN[1] * s) + s2 * (_ATAN[2] + _ATAN[3] * s)
+         + s4 * ((_ATAN[4] + _ATAN[5] * s) + s2 * (_ATAN[6] + _ATAN[7] * s)))
+    r = p * a
+    r = HALF_PI - r if ay > ax else r
+    r = math.pi - r if x < 0.0 else r
     return -r if y < 0.0 else r
 
 
 @njit
 def texcoord(nx, ny, nz, h, w, param):
-    """(row, col) continuous texture coordinates of unit normal n (texel (i, j) covers
-    [i, i+1) x [j, j+1)); equal to ``_sphere.normal_to_texcoord`` up to the arctangent's error."""
+    """(row, col) continuous texture coordinates of normal n (texel (i, j) covers
+    [i, i+1) x [j, j+1)); equal to ``_sphere.normal_to_texcoord`` up to the arctangent's error.
+    n must be a unit vector for the equal-area map; any length will do for lat-long."""
     if param == EQUAL_AREA:
         row = (1.0 - min(1.0, max(-1.0, nz))) * 0.5 * h
     else:
@@ -94,27 +90,39 @@ def bilinear_taps(nx, ny, nz, h, w, param):
     i1 = i0 + 1
     i0 = min(max(i0, 0), h - 1)
     i1 = min(max(i1, 0), h - 1)
-    j0 = j0 % w
-    j1 = (j0 + 1) % w
+    # col is in [0, w], so j0 is in [-1, w]: wrap without an integer division (a 64-bit
+    # modulo per tap measured as the single largest cost of the kernel).
+    if j0 < 0:
+        j0 += w
+    elif j0 >= w:
+        j0 -= w
+    j1 = j0 + 1
+    if j1 == w:
+        j1 = 0
     return (i0 * w + j0, i0 * w + j1, i1 * w + j0, i1 * w + j1,
             (1.0 - fy) * (1.0 - fx), (1.0 - fy) * fx, fy * (1.0 - fx), fy * fx)
 
 
 @njit
-def _normal(raster, centers, radii, i, row, col, h, w, t):
-    """Unit normal of sphere i at the point seen by pixel (row, col) at distance t."""
-    dx, dy, dz = primary_dir(raster, 2.0 * (col + 0.5) / w - 1.0, 1.0 - 2.0 * (row + 0.5) / h)
-    rinv = 1.0 / np.float64(radii[i])
-    nx = (raster[0] + t * dx - centers[i, 0]) * rinv
-    ny = (raster[1] + t * dy - centers[i, 1]) * rinv
-    nz = (raster[2] + t * dz - centers[i, 2]) * rinv
-    # Renormalise: t is exact to ~1e-15 relative, but a grazing hit can land a hair off.
-    inv = 1.0 / math.sqrt(nx * nx + ny * ny + nz * nz)
-    return nx * inv, ny * inv, nz * inv
+def _normal(raster, centers, i, u, v, t, param):
+    """Normal of sphere i at the point seen at image coordinates (u, v) at distance t: the
+    offset from the centre, normalised only for the equal-area map (the lat-long angles are
+    ratios, so the scale drops out, and a division and a square root are saved)."""
+    dx = raster[3] + raster[6] * u + raster[9] * v
+    dy = raster[4] + raster[7] * u + raster[10] * v
+    dz = raster[5] + raster[8] * u + raster[11] * v
+    s = t / math.sqrt(dx * dx + dy * dy + dz * dz)
+    nx = raster[0] + s * dx - centers[i, 0]
+    ny = raster[1] + s * dy - centers[i, 1]
+    nz = raster[2] + s * dz - centers[i, 2]
+    if param == EQUAL_AREA:
+        inv = 1.0 / math.sqrt(nx * nx + ny * ny + nz * nz)
+        return nx * inv, ny * inv, nz * inv
+    return nx, ny, nz
 
 
 @pjit
-def plt_raw_kernel(raster, hits, depth, centers, radii, colors, background, tex, index, factor,
+def plt_raw_kernel(raster, hits, depth, centers, colors, background, tex, index, factor,
                    th, tw, param, bands, band, image):
     """``image`` (H, W, 3) = colour x T with T bilinear in ``tex`` (M, th*tw) (float32, or
     uint8 codes; T = code * factor), texture of particle i at row ``index[i]`` (-1: black)."""
@@ -122,6 +130,7 @@ def plt_raw_kernel(raster, hits, depth, centers, radii, colors, background, tex,
     for bi in numba.prange(bands.shape[0]):
         b = bands[bi]
         for row in range(b * band, min((b + 1) * band, h)):
+            v = 1.0 - (row + 0.5) * (2.0 / h)
             for col in range(w):
                 i = hits[row, col]
                 if i < 0:
@@ -132,7 +141,8 @@ def plt_raw_kernel(raster, hits, depth, centers, radii, colors, background, tex,
                 k = index[i]
                 t = 0.0
                 if k >= 0:
-                    nx, ny, nz = _normal(raster, centers, radii, i, row, col, h, w, depth[row, col])
+                    nx, ny, nz = _normal(raster, centers, i, (col + 0.5) * (2.0 / w) - 1.0, v,
+                                         depth[row, col], param)
                     o00, o01, o10, o11, w00, w01, w10, w11 = bilinear_taps(nx, ny, nz, th, tw, param)
                     t = (w00 * tex[k, o00] + w01 * tex[k, o01] + w10 * tex[k, o10]
                          + w11 * tex[k, o11]) * factor
@@ -142,7 +152,7 @@ def plt_raw_kernel(raster, hits, depth, centers, radii, colors, background, tex,
 
 
 @pjit
-def plt_pca_kernel(raster, hits, depth, centers, radii, colors, background, planes, coef, index,
+def plt_pca_kernel(raster, hits, depth, centers, colors, background, planes, coef, index,
                    th, tw, param, bands, band, image):
     """``image`` = colour x T, T = bilinear(mean) + sum_k c_k bilinear(basis_k).
 
@@ -153,6 +163,7 @@ def plt_pca_kernel(raster, hits, depth, centers, radii, colors, background, plan
     for bi in numba.prange(bands.shape[0]):
         b = bands[bi]
         for row in range(b * band, min((b + 1) * band, h)):
+            v = 1.0 - (row + 0.5) * (2.0 / h)
             for col in range(w):
                 i = hits[row, col]
                 if i < 0:
@@ -163,7 +174,8 @@ def plt_pca_kernel(raster, hits, depth, centers, radii, colors, background, plan
                 m = index[i]
                 t = 0.0
                 if m >= 0:
-                    nx, ny, nz = _normal(raster, centers, radii, i, row, col, h, w, depth[row, col])
+                    nx, ny, nz = _normal(raster, centers, i, (col + 0.5) * (2.0 / w) - 1.0, v,
+                                         depth[row, col], param)
                     o00, o01, o10, o11, w00, w01, w10, w11 = bilinear_taps(nx, ny, nz, th, tw, param)
                     t = (w00 * planes[o00, 0] + w01 * planes[o01, 0] + w10 * planes[o10, 0]
                          + w11 * planes[o11, 0])

@@ -1,0 +1,386 @@
+"""Visibility by splatting: project sphere bricks front to back into a depth buffer.
+
+The alternative to casting a primary ray per pixel (``_raycast.visibility_kernel``), with
+the same output: ``hits`` (H, W) int32 and ``depth`` (H, W) float64, the distance along the
+unit pixel-centre ray to the nearest sphere. It is faster on dense packings because most
+spheres are hidden and are rejected a brick at a time:
+
+1. :func:`build_bricks` (once per frame): spheres sorted by the cell of a coarse grid
+   (a *brick*, ~8 centres) that holds their centre, with each brick's tight bounds.
+2. ``_project_bricks`` (per view, in parallel): each brick's screen rectangle (the bounds of
+   its 8 projected corners; the whole screen when it reaches behind the eye) and its
+   nearest distance from the eye.
+3. ``_bin_bricks``: bricks in a front-to-back order (axis by axis away from the eye: every
+   brick that can hide another comes first), binned by the horizontal bands they touch.
+4. ``raster_visibility`` (bands in parallel): for each brick of the band, in order, skip it
+   when all the depth in its rectangle is already nearer than the brick (an 8x8 tile
+   max-depth buffer, refreshed lazily); else the same test per sphere, then every pixel of
+   the sphere's exact screen bounds intersects its own ray with the sphere.
+
+The per-pixel test is the ray-sphere intersection along the *unnormalised* pixel direction
+D = d0 + du u + dv v: with q = c - eye, b = D.q, C = |q|^2 - r^2, the near root is
+s = C / (b + sqrt(b^2 - |D|^2 C)) (the stable form), and t = s |D|.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from ..config import njit, pjit
+
+TILE = 8        # tile edge for the max-depth buffer, pixels
+BAND = 32       # band height, rows; a multiple of TILE
+PER_BRICK = 8.0  # target sphere centres per brick
+
+
+class Bricks(NamedTuple):
+    """Spheres grouped by brick.
+
+    ==========  ============  ==============================================================
+    field       dtype/shape   meaning
+    ==========  ============  ==============================================================
+    lo          f64 (3,)      lower corner of the brick grid
+    cell        f64 (3,)      brick edge length (all equal)
+    dims        i64 (3,)      bricks along x, y, z
+    start       i64 (C+1,)    spheres of brick c are rows start[c]:start[c+1] below
+    spheres     f64 (N, 4)    (x, y, z, r), brick by brick
+    ids         i32 (N,)      sphere index of each row
+    blo, bhi    f64 (C, 3)    tight bounds of each brick's spheres (radii included)
+    ==========  ============  ==============================================================
+    """
+
+    lo: np.ndarray
+    cell: np.ndarray
+    dims: np.ndarray
+    start: np.ndarray
+    spheres: np.ndarray
+    ids: np.ndarray
+    blo: np.ndarray
+    bhi: np.ndarray
+
+
+@njit
+def _brick_of(centers, lo, inv, dims, out):
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for i in range(centers.shape[0]):
+        ix = min(max(int((centers[i, 0] - lo[0]) * inv), 0), nx - 1)
+        iy = min(max(int((centers[i, 1] - lo[1]) * inv), 0), ny - 1)
+        iz = min(max(int((centers[i, 2] - lo[2]) * inv), 0), nz - 1)
+        out[i] = ix + nx * (iy + ny * iz)
+
+
+@njit
+def _fill(centers, radii, order, start, spheres, ids, blo, bhi):
+    for c in range(start.shape[0] - 1):
+        for a in range(3):
+            blo[c, a] = math.inf
+            bhi[c, a] = -math.inf
+        for k in range(start[c], start[c + 1]):
+            i = order[k]
+            r = np.float64(radii[i])
+            ids[k] = i
+            for a in range(3):
+                x = np.float64(centers[i, a])
+                spheres[k, a] = x
+                blo[c, a] = min(blo[c, a], x - r)
+                bhi[c, a] = max(bhi[c, a], x + r)
+            spheres[k, 3] = r
+
+
+def build_bricks(centers: np.ndarray, radii: np.ndarray, per_brick: float = PER_BRICK) -> Bricks:
+    """Group spheres (centres (N, 3), radii (N,)) into bricks of about ``per_brick`` centres."""
+    c = np.ascontiguousarray(centers, np.float32)
+    r = np.ascontiguousarray(radii, np.float32)
+    n = len(c)
+    if n == 0:
+        z3 = np.zeros(3)
+        return Bricks(z3, np.ones(3), np.ones(3, np.int64), np.zeros(2, np.int64),
+                      np.zeros((0, 4)), np.zeros(0, np.int32), np.zeros((1, 3)), np.zeros((1, 3)))
+    lo = c.min(axis=0).astype(np.float64)
+    hi = c.max(axis=0).astype(np.float64)
+    ext = np.maximum(hi - lo, 1e-9 * max(1.0, float(np.abs(hi).max())))
+    h = float((np.prod(ext) * per_brick / n) ** (1.0 / 3.0))
+    # At least one mean diameter, and no more bricks than spheres (flat or sparse scenes).
+    h = max(h, 2.0 * float(r.mean()), float(ext.max()) / 4096)
+    while np.prod(np.ceil(ext / h)) > max(n, 1):
+        h *= 1.25
+    dims = np.maximum(np.ceil(ext / h).astype(np.int64), 1)
+    key = np.empty(n, np.int64)
+    _brick_of(c, lo, 1.0 / h, dims, key)
+    order = np.argsort(key, kind="stable").astype(np.int64)
+    nb = int(np.prod(dims))
+    start = np.zeros(nb + 1, np.int64)
+    np.cumsum(np.bincount(key, minlength=nb), out=start[1:])
+    spheres = np.empty((n, 4))
+    ids = np.empty(n, np.int32)
+    blo = np.empty((nb, 3))
+    bhi = np.empty((nb, 3))
+    _fill(c, r, order, start, spheres, ids, blo, bhi)
+    return Bricks(lo, np.full(3, h), dims, start, spheres, ids, blo, bhi)
+
+
+@njit
+def _cam(raster):
+    """Unit camera axes and the image-plane scales: (f, r, u, sx, sy) from the raster."""
+    fx, fy, fz = raster[3], raster[4], raster[5]
+    sx = math.sqrt(raster[6] ** 2 + raster[7] ** 2 + raster[8] ** 2)
+    sy = math.sqrt(raster[9] ** 2 + raster[10] ** 2 + raster[11] ** 2)
+    return (fx, fy, fz, raster[6] / sx, raster[7] / sx, raster[8] / sx,
+            raster[9] / sy, raster[10] / sy, raster[11] / sy, sx, sy)
+
+
+@pjit
+def _project_bricks(b, raster, h, w, rect, near):
+    """rect (C, 4) int32: x0, x1, y0, y1 inclusive pixel bounds (x0 > x1: off screen or
+    empty); near (C,) f64: distance from the eye to the brick's bounds."""
+    ex, ey, ez = raster[0], raster[1], raster[2]
+    fx, fy, fz, rx, ry, rz, ux, uy, uz, sx, sy = _cam(raster)
+    nb = b.start.shape[0] - 1
+    for c in numba.prange(nb):
+        if b.start[c + 1] == b.start[c]:
+            rect[c, 0] = 1
+            rect[c, 1] = 0
+            continue
+        dx = max(b.blo[c, 0] - ex, 0.0, ex - b.bhi[c, 0])
+        dy = max(b.blo[c, 1] - ey, 0.0, ey - b.bhi[c, 1])
+        dz = max(b.blo[c, 2] - ez, 0.0, ez - b.bhi[c, 2])
+        near[c] = math.sqrt(dx * dx + dy * dy + dz * dz)
+        umin = math.inf
+        umax = -math.inf
+        vmin = math.inf
+        vmax = -math.inf
+        behind = False
+        zmax = -math.inf
+        for k in range(8):
+            px = (b.bhi[c, 0] if k & 1 else b.blo[c, 0]) - ex
+            py = (b.bhi[c, 1] if k & 2 else b.blo[c, 1]) - ey
+            pz = (b.bhi[c, 2] if k & 4 else b.blo[c, 2]) - ez
+            z = px * fx + py * fy + pz * fz
+            zmax = max(zmax, z)
+            if z <= 1e-9 * (abs(px) + abs(py) + abs(pz)):
+                behind = True
+                continue
+            u = (px * rx + py * ry + pz * rz) / (z * sx)
+            v = (px * ux + py * uy + pz * uz) / (z * sy)
+            umin = min(umin, u)
+            umax = max(umax, u)
+            vmin = min(vmin, v)
+            vmax = max(vmax, v)
+        if zmax <= 0.0:
+            rect[c, 0] = 1
+            rect[c, 1] = 0
+            continue
+        if behind:
+            rect[c, 0] = 0
+            rect[c, 1] = w - 1
+            rect[c, 2] = 0
+            rect[c, 3] = h - 1
+            continue
+        # Pixel centres (col + 0.5) / w * 2 - 1 within [umin, umax], one pixel of slack.
+        x0 = int(math.floor((umin + 1.0) * 0.5 * w - 0.5)) - 1
+        x1 = int(math.ceil((umax + 1.0) * 0.5 * w - 0.5)) + 1
+        y0 = int(math.floor((1.0 - vmax) * 0.5 * h - 0.5)) - 1
+        y1 = int(math.ceil((1.0 - vmin) * 0.5 * h - 0.5)) + 1
+        rect[c, 0] = max(x0, 0)
+        rect[c, 1] = min(x1, w - 1)
+        rect[c, 2] = max(y0, 0)
+        rect[c, 3] = min(y1, h - 1)
+
+
+@njit
+def _axis_order(e, n):
+    """Brick indices along one axis, away from the eye's index e (either side when inside)."""
+    out = np.empty(n, np.int64)
+    if e <= 0:
+        for k in range(n):
+            out[k] = k
+    elif e >= n - 1:
+        for k in range(n):
+            out[k] = n - 1 - k
+    else:
+        m = 0
+        for k in range(e, -1, -1):
+            out[m] = k
+            m += 1
+        for k in range(e + 1, n):
+            out[m] = k
+            m += 1
+    return out
+
+
+@njit
+def _bin_bricks(b, raster, rect, band, nbands):
+    """Per band, the bricks touching it, in front-to-back order: (bstart (nbands+1,), items)."""
+    nx, ny, nz = b.dims[0], b.dims[1], b.dims[2]
+    inv = 1.0 / b.cell[0]
+    ox = _axis_order(int(math.floor((raster[0] - b.lo[0]) * inv)), nx)
+    oy = _axis_order(int(math.floor((raster[1] - b.lo[1]) * inv)), ny)
+    oz = _axis_order(int(math.floor((raster[2] - b.lo[2]) * inv)), nz)
+    counts = np.zeros(nbands + 1, np.int64)
+    for a in range(nz):
+        for bb in range(ny):
+            base = nx * (oy[bb] + ny * oz[a])
+            for cc in range(nx):
+                c = ox[cc] + base
+                if rect[c, 0] > rect[c, 1] or rect[c, 2] > rect[c, 3]:
+                    continue
+                for q in range(rect[c, 2] // band, rect[c, 3] // band + 1):
+                    counts[q + 1] += 1
+    for q in range(nbands):
+        counts[q + 1] += counts[q]
+    items = np.empty(counts[nbands], np.int64)
+    fill = counts[:nbands].copy()
+    for a in range(nz):
+        for bb in range(ny):
+            base = nx * (oy[bb] + ny * oz[a])
+            for cc in range(nx):
+                c = ox[cc] + base
+                if rect[c, 0] > rect[c, 1] or rect[c, 2] > rect[c, 3]:
+                    continue
+                for q in range(rect[c, 2] // band, rect[c, 3] // band + 1):
+                    items[fill[q]] = c
+                    fill[q] += 1
+    return counts, items
+
+
+@njit
+def _occluded(depth, tmax, dirty, r0, x0, x1, y0, y1, nearest, w):
+    """True when every pixel of rows y0..y1, columns x0..x1 (band rows start at r0) already
+    has a depth below ``nearest``; tiles are refreshed on demand."""
+    for ty in range((y0 - r0) // TILE, (y1 - r0) // TILE + 1):
+        for tx in range(x0 // TILE, x1 // TILE + 1):
+            if dirty[ty, tx]:
+                m = 0.0
+                for row in range(r0 + ty * TILE, r0 + ty * TILE + TILE):
+                    if row >= depth.shape[0]:
+                        break
+                    for col in range(tx * TILE, min(tx * TILE + TILE, w)):
+                        m = max(m, depth[row, col])
+                tmax[ty, tx] = m
+                dirty[ty, tx] = False
+            if tmax[ty, tx] >= nearest:
+                return False
+    return True
+
+
+@njit
+def _sphere_rect(qx, qy, qz, r, cam, h, w):
+    """Inclusive pixel bounds (x0, x1, y0, y1) of a sphere (centre q relative to the eye);
+    x0 > x1 when it is wholly behind the eye. Exact perspective bounds of the silhouette."""
+    fx, fy, fz, rx, ry, rz, ux, uy, uz, sx, sy = cam
+    z = qx * fx + qy * fy + qz * fz
+    if z <= -r:
+        return 1, 0, 0, 0
+    if z <= r * 1.0001:
+        return 0, w - 1, 0, h - 1
+    x = qx * rx + qy * ry + qz * rz
+    y = qx * ux + qy * uy + qz * uz
+    rr = r * r
+    den = 1.0 / (z * z - rr)
+    kx = r * math.sqrt(max(x * x + z * z - rr, 0.0))
+    ky = r * math.sqrt(max(y * y + z * z - rr, 0.0))
+    u0 = (x * z - kx) * den / sx
+    u1 = (x * z + kx) * den / sx
+    v0 = (y * z - ky) * den / sy
+    v1 = (y * z + ky) * den / sy
+    # Pixel centres inside [u0, u1] x [v0, v1]; the bounds are exact to ~1e-12 pixel, the
+    # margin of 1e-6 pixel keeps a silhouette pixel from being lost to rounding.
+    x0 = int(math.ceil((u0 + 1.0) * 0.5 * w - 0.5 - 1e-6))
+    x1 = int(math.floor((u1 + 1.0) * 0.5 * w - 0.5 + 1e-6))
+    y0 = int(math.ceil((1.0 - v1) * 0.5 * h - 0.5 - 1e-6))
+    y1 = int(math.floor((1.0 - v0) * 0.5 * h - 0.5 + 1e-6))
+    return max(x0, 0), min(x1, w - 1), max(y0, 0), min(y1, h - 1)
+
+
+@pjit
+def _raster_bands(b, raster, rect, near, bstart, items, order, band, hits, depth):
+    h, w = hits.shape
+    ex, ey, ez = raster[0], raster[1], raster[2]
+    cam = _cam(raster)
+    # Pixel-centre direction D(col, row) = a0 + col * au + row * av (unnormalised).
+    au0, au1, au2 = raster[6] * (2.0 / w), raster[7] * (2.0 / w), raster[8] * (2.0 / w)
+    av0, av1, av2 = raster[9] * (-2.0 / h), raster[10] * (-2.0 / h), raster[11] * (-2.0 / h)
+    cu = 1.0 / w - 1.0
+    cv = 1.0 - 1.0 / h
+    a0 = raster[3] + raster[6] * cu + raster[9] * cv
+    a1 = raster[4] + raster[7] * cu + raster[10] * cv
+    a2 = raster[5] + raster[8] * cu + raster[11] * cv
+    ntx = (w + TILE - 1) // TILE
+    for oi in numba.prange(order.shape[0]):
+        q = order[oi]
+        r0 = q * band
+        r1 = min(r0 + band, h)
+        for row in range(r0, r1):
+            for col in range(w):
+                hits[row, col] = -1
+                depth[row, col] = math.inf
+        tmax = np.full(((band + TILE - 1) // TILE, ntx), math.inf)
+        dirty = np.zeros(((band + TILE - 1) // TILE, ntx), np.bool_)
+        for it in range(bstart[q], bstart[q + 1]):
+            c = items[it]
+            y0 = max(rect[c, 2], r0)
+            y1 = min(rect[c, 3], r1 - 1)
+            if _occluded(depth, tmax, dirty, r0, rect[c, 0], rect[c, 1], y0, y1, near[c], w):
+                continue
+            for k in range(b.start[c], b.start[c + 1]):
+                qx = b.spheres[k, 0] - ex
+                qy = b.spheres[k, 1] - ey
+                qz = b.spheres[k, 2] - ez
+                rad = b.spheres[k, 3]
+                sx0, sx1, sy0, sy1 = _sphere_rect(qx, qy, qz, rad, cam, h, w)
+                sy0 = max(sy0, r0)
+                sy1 = min(sy1, r1 - 1)
+                if sx0 > sx1 or sy0 > sy1:
+                    continue
+                qq = qx * qx + qy * qy + qz * qz
+                cc = qq - rad * rad
+                tnear = math.sqrt(qq) - rad
+                if _occluded(depth, tmax, dirty, r0, sx0, sx1, sy0, sy1, tnear, w):
+                    continue
+                sid = b.ids[k]
+                for row in range(sy0, sy1 + 1):
+                    d0 = a0 + av0 * row
+                    d1 = a1 + av1 * row
+                    d2 = a2 + av2 * row
+                    hit_any = False
+                    for col in range(sx0, sx1 + 1):
+                        # Hidden already by something nearer than the sphere's nearest point:
+                        # the common case when overdrawing, decided before any square root.
+                        if depth[row, col] <= tnear:
+                            continue
+                        D0 = d0 + au0 * col
+                        D1 = d1 + au1 * col
+                        D2 = d2 + au2 * col
+                        bq = D0 * qx + D1 * qy + D2 * qz
+                        dd = D0 * D0 + D1 * D1 + D2 * D2
+                        disc = bq * bq - dd * cc
+                        if disc >= 0.0 and bq > 0.0:
+                            t = cc / (bq + math.sqrt(disc)) * math.sqrt(dd)
+                            if t < depth[row, col]:
+                                depth[row, col] = t
+                                hits[row, col] = sid
+                                hit_any = True
+                    if hit_any:
+                        ty = (row - r0) // TILE
+                        for tx in range(sx0 // TILE, sx1 // TILE + 1):
+                            dirty[ty, tx] = True
+
+
+def raster_visibility(bricks: Bricks, raster: np.ndarray, hits: np.ndarray, depth: np.ndarray,
+                      threads: int) -> None:
+    """Fill ``hits`` (H, W) int32 and ``depth`` (H, W) float64 as the ray caster would, by
+    splatting ``bricks`` (see the module docstring). ``raster``: ``Camera.raster()``."""
+    h, w = hits.shape
+    nbands = (h + BAND - 1) // BAND
+    nb = len(bricks.start) - 1
+    rect = np.empty((nb, 4), np.int32)
+    near = np.empty(nb)
+    _project_bricks(bricks, raster, h, w, rect, near)
+    bstart, items = _bin_bricks(bricks, raster, rect, BAND, nbands)
+    # Interleave bands over threads (numba splits a prange into equal contiguous parts).
+    order = np.concatenate([np.arange(t, nbands, threads) for t in range(threads)]).astype(np.int64)
+    _raster_bands(bricks, raster, rect, near, bstart, items, order, BAND, hits, depth)

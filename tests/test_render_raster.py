@@ -1,0 +1,117 @@
+"""Splatting visibility (``visibility="raster"``, the default) against the ray caster and
+the brute-force NumPy ray-sphere oracle: same hits, same depths, in awkward views too."""
+
+import numpy as np
+import pytest
+
+import luxel
+from luxel.render._raster import build_bricks
+from luxel.scene import Frame, examples
+from tests.naive import ray_spheres
+
+
+def _both(f, cam, threads=2, ss=1):
+    a, ha = luxel.render(f, cam, "phong", visibility="raster", return_hits=True,
+                         threads=threads, supersample=ss)
+    b, hb = luxel.render(f, cam, "phong", visibility="raycast", return_hits=True,
+                         threads=threads, supersample=ss)
+    return a, ha, b, hb
+
+
+def _oracle(f, cam):
+    o, d = cam.rays()
+    idx, t = ray_spheres(o.reshape(-1, 3), d.reshape(-1, 3), f.positions, f.radii)
+    return idx.reshape(cam.height, cam.width), t.reshape(cam.height, cam.width)
+
+
+def _check(f, cam, min_fg=0.01, agree=0.999):
+    a, ha, b, hb = _both(f, cam)
+    ref, _ = _oracle(f, cam)
+    assert (ref >= 0).mean() >= min_fg
+    # Only silhouette pixels, where a ray grazes two spheres, may pick another sphere.
+    assert (ha == ref).mean() >= agree
+    assert (ha == hb).mean() >= agree
+    same = ha == hb
+    np.testing.assert_allclose(a[same], b[same], atol=1e-5)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_cube_matches(threads):
+    f = examples.cube4_inserted(3, seed=1)[0]
+    cam = luxel.Camera.fit(f, direction=(-1, 1.2, -0.8), width=96, height=72)
+    a, ha, b, hb = _both(f, cam, threads)
+    ref, _ = _oracle(f, cam)
+    assert np.array_equal(ha, hb) and (ha == ref).mean() > 0.998
+
+
+def test_depth_equals_the_oracle():
+    f = examples.cracked_block(12, 10, 8, seed=3)[0]
+    cam = luxel.Camera.fit(f, width=80, height=64)
+    from luxel.render._raster import raster_visibility
+
+    hits = np.empty((64, 80), np.int32)
+    depth = np.empty((64, 80))
+    raster_visibility(build_bricks(f.positions, f.radii), cam.raster(), hits, depth, 2)
+    ref, t = _oracle(f, cam)
+    same = (hits == ref) & (ref >= 0)
+    assert same.sum() > 0.3 * hits.size and (hits == ref).mean() > 0.998
+    np.testing.assert_allclose(depth[same], t[same], rtol=1e-9)
+    assert np.isinf(depth[ref < 0]).all()
+
+
+@pytest.mark.parametrize("name, make", [
+    ("gas", lambda: examples.gas(3000, 0.05, seed=2)),
+    ("clusters", lambda: examples.clusters(4000, 5, box=150.0, seed=3)),
+    ("block", lambda: examples.cracked_block(14, 12, 10, seed=1)),
+])
+def test_scenes_and_views(name, make):
+    f = make()[0]
+    _check(f, luxel.Camera.fit(f, width=120, height=90))
+    # Wide field of view, non-square, looking straight down.
+    _check(f, luxel.Camera.fit(f, direction=(0, 0, -1), fov_y=100, width=150, height=40))
+
+
+def test_eye_among_the_spheres():
+    # Eye inside the brick grid, spheres on every side and behind it, some crossing the
+    # plane of the eye: bricks reaching behind the eye take the whole screen.
+    f = examples.gas(4000, 0.03, seed=5)[0]
+    lo, hi = f.bounds()
+    c = 0.5 * (lo + hi)
+    d = np.linalg.norm(f.positions - c, axis=1) - f.radii
+    assert d.min() > 0  # the eye is outside every sphere
+    for target in (c + [1, 0.2, 0.1], c + [0.05, 0, -1], c + [-1, -1, 0.5]):
+        _check(f, luxel.Camera(eye=tuple(c), target=tuple(target), fov_y=90, width=96,
+                               height=96), min_fg=0.05)
+
+
+def test_sphere_close_to_the_eye():
+    # A big sphere filling most of the view right in front of the eye, one behind it.
+    pos = np.array([[0, 3, 0], [0, -3, 0], [0.8, 8, 0.5]], np.float32)
+    f = Frame(pos, np.array([2.5, 1.0, 1.0], np.float32))
+    _check(f, luxel.Camera(eye=(0, 0, 0), target=(0, 1, 0), fov_y=120, width=64, height=48),
+           min_fg=0.4)
+
+
+def test_supersampled_and_one_sphere():
+    f = Frame(np.zeros((1, 3), np.float32), np.ones(1, np.float32))
+    cam = luxel.Camera(eye=(0, -5, 1), target=(0, 0, 0), width=40, height=30)
+    a, ha, b, hb = _both(f, cam, ss=3)
+    np.testing.assert_allclose(a, b, atol=1e-5)
+
+
+def test_bricks_hold_every_sphere_once():
+    f = examples.cracked_block(10, 9, 7, seed=0)[0]
+    b = build_bricks(f.positions, f.radii)
+    assert np.array_equal(np.sort(b.ids), np.arange(len(f)))
+    for c in range(len(b.start) - 1):
+        s, e = b.start[c], b.start[c + 1]
+        if e > s:
+            sp = b.spheres[s:e]
+            assert (sp[:, :3] - sp[:, 3:] >= b.blo[c] - 1e-12).all()
+            assert (sp[:, :3] + sp[:, 3:] <= b.bhi[c] + 1e-12).all()
+
+
+def test_bad_visibility():
+    f = examples.cube4()[0]
+    with pytest.raises(luxel.errors.RenderError, match="visibility"):
+        luxel.render(f, None, visibility="zbuffer")
