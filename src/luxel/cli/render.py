@@ -455,7 +455,7 @@ def _bench(args, shots, data, shade, source, reps, wh, kw) -> int:
     dt = time.perf_counter() - t0
     f = data[0]
     print(json.dumps({
-        "fps": len(shots) / dt, "frames": len(shots), "seconds": round(dt, 6),
+        "fps": round(len(shots) / dt, 3), "frames": len(shots), "seconds": round(dt, 6),
         "shading": args.shading, "plt": reps.get(shots[0].frame), "particles": len(f),
         "size": f"{wh[0]}x{wh[1]}", "aa": kw["supersample"], "threads": get_threads(),
         "input": source, "frame": shots[0].frame,
