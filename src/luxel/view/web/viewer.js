@@ -26,7 +26,8 @@ const S = {                                   // the viewer's state
   render: 'client', camera: null, playing: false, size: null,
 };
 let gl = null, remote = null, glError = null;
-const status = (msg, error = false) => { $('status').textContent = msg; $('status').className = error ? 'error' : ''; };
+let notice = '';   // a lasting message (why this back end), shown when no progress is
+const status = (msg, error = false) => { $('status').textContent = msg || notice; $('status').className = error ? 'error' : ''; };
 
 async function getJSON(url) {
   const r = await fetch(url);
@@ -186,7 +187,7 @@ async function loadColors(k) {
 }
 
 async function loadTextures(k, rep, gen) {
-  if (!gl) return;
+  if (!gl || S.render !== 'client') return;
   gl.clearTextures();
   if (S.mode !== 'plt' || !S.info.frames[k].reps.includes(rep)) return;
   const base = `frame/${k}/tex/${encodeURIComponent(rep)}`;
@@ -280,7 +281,9 @@ function setRender(which) {
     remote.onerror = (e) => status(e, true);
   }
   if (which === 'client') $('backend').textContent = `WebGL2: ${gl.rendererName}${gl.software ? ' (software)' : ''}`;
-  requestDraw();
+  // Textures are loaded for the WebGL back end only; switching to it loads them.
+  if (which === 'client' && S.info && current.geometry && !(gl.tex && gl.tex.ready)) apply();
+  else requestDraw();
 }
 
 function cycle(list, v) { return list[(list.indexOf(v) + 1) % list.length]; }
@@ -432,7 +435,10 @@ async function main() {
   S.camera = Camera.fromParams(params) || fitCamera();
   bindControls();
   setRender(which);
-  if (want === 'auto' && which === 'server' && gl) status('software WebGL detected: frames are rendered on the server (G switches)');
+  if (want === 'auto' && which === 'server' && gl) {
+    notice = `software WebGL (${gl.rendererName.slice(0, 40)}): frames are rendered on the server (G switches)`;
+    status('');
+  }
   await apply();
 }
 

@@ -1,0 +1,306 @@
+"""The viewer in a real browser: Playwright driving Debian's Chromium headless.
+
+WebGL runs on Mesa's llvmpipe (``--use-gl=angle --use-angle=gl-egl``), a software GPU, so
+the images here are what a real GPU computes, up to filtering precision. What is checked:
+the page loads a store and draws; the WebGL ``plt`` image (raw, cull, VQ, PCA; lat-long and
+equal-area textures) matches ``luxel.render``'s for the same camera over the foreground;
+``phong`` matches too, ``phong-shadows`` darkens where the CPU's shadow rays do; switching
+modes, frames and colours changes the image as it should; the server-side mode streams the
+CPU renderer's frames; the URL carries the camera; the screenshot button saves a PNG; two
+tabs at once work.
+
+Skipped, with the reason, where Chromium (``/usr/bin/chromium``) or Playwright is missing;
+``.ci/run`` installs Chromium with apt-get.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import luxel
+
+CHROMIUM = "/usr/bin/chromium"
+if not Path(CHROMIUM).exists():
+    pytest.skip(f"browser tests skipped: no Chromium at {CHROMIUM} (apt-get install chromium; "
+                ".ci/run does it)", allow_module_level=True)
+sync_api = pytest.importorskip("playwright.sync_api", reason="browser tests skipped: Playwright "
+                               "is not installed (pip install -e '.[test]')")
+
+from luxel.render import to_srgb8  # noqa: E402
+from luxel.view import ViewServer  # noqa: E402
+
+from .test_view_server import build_store  # noqa: E402
+
+#: Chromium on a closed network, headless; WebGL through ANGLE on Mesa's llvmpipe.
+FLAGS = ["--no-sandbox", "--disable-quic", "--no-first-run", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync", "--use-gl=angle",
+         "--use-angle=gl-egl", "--ignore-gpu-blocklist"]
+W, H = 200, 160
+CAM = {"eye": [24.0, -31.0, 22.0], "target": [0.0, 0.0, -1.0], "up": [0.0, 0.0, 1.0], "fov": 30.0}
+pytestmark = pytest.mark.timeout(300)
+
+
+@pytest.fixture(scope="session")
+def store_path(tmp_path_factory) -> Path:
+    return build_store(tmp_path_factory.getbasetemp())
+
+
+@pytest.fixture(scope="session")
+def server(store_path):
+    with ViewServer(store_path) as srv:
+        yield srv
+
+
+@pytest.fixture(scope="session")
+def browser(tmp_path_factory):
+    with sync_api.sync_playwright() as p:
+        # A fresh profile per session: no state from elsewhere, nothing left behind.
+        ctx = p.chromium.launch_persistent_context(
+            str(tmp_path_factory.mktemp("chromium-profile")), executable_path=CHROMIUM,
+            headless=True, args=FLAGS, accept_downloads=True)
+        yield ctx
+        ctx.close()
+
+
+@pytest.fixture(scope="session")
+def page(browser, server):
+    pg = browser.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    pg.goto(server.url + f"?render=client&size={W}x{H}")
+    pg.evaluate("window.luxel.ready")
+    pg.errors = errors
+    yield pg
+    pg.close()
+
+
+def decode(data_url: str) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(base64.b64decode(data_url.split(",", 1)[1])))
+                      .convert("RGB"))
+
+
+def shoot(page, **state) -> np.ndarray:
+    page.evaluate(f"window.luxel.set({json.dumps(state)})")
+    return decode(page.evaluate("window.luxel.snapshot()"))
+
+
+def cpu(store, shading="plt", frame=0, plts="raw", **kw):
+    cam = luxel.Camera(CAM["eye"], CAM["target"], CAM["up"], CAM["fov"], W, H)
+    img, hits = luxel.render(store, cam, shading, frame=frame,
+                             plts=plts if shading == "plt" else None, return_hits=True, **kw)
+    return to_srgb8(img), hits >= 0
+
+
+def compare(gl: np.ndarray, ref: np.ndarray, fg: np.ndarray) -> dict:
+    """Per-pixel max-over-channels difference in 8-bit sRGB levels, over the foreground."""
+    glfg = (gl != 255).any(axis=2)
+    both = fg & glfg
+    d = np.abs(gl.astype(int) - ref.astype(int)).max(axis=2)[both]
+    return {"mask_mismatch": float((fg ^ glfg).mean()), "mean": float(d.mean()),
+            "p99": float(np.percentile(d, 99)), "frac_gt4": float((d > 4).mean()),
+            "foreground": float(fg.mean())}
+
+
+def test_page_loads_store_and_draws(page, store_path):
+    info = page.evaluate("window.luxel.info()")
+    assert "llvmpipe" in info["renderer"] or info["renderer"], info
+    assert info["render"] == "client" and info["glError"] is None
+    img = shoot(page, mode="plt", rep="raw", frame=0, camera=CAM)
+    assert img.shape == (H, W, 3)
+    fg = (img != 255).any(axis=2).mean()
+    assert 0.25 < fg < 0.95, fg
+    n = luxel.open(store_path).frame_n(0)
+    assert page.inner_text("#count") == f"{n:,} particles"
+    assert page.errors == []
+
+
+@pytest.mark.parametrize("rep", ["raw", "cull", "vq4", "pca8"])
+def test_webgl_plt_matches_cpu_renderer(page, store_path, rep):
+    """Tolerance: silhouettes agree to <0.5% of pixels; over the foreground the mean
+    difference is < 0.6 of an 8-bit sRGB level and 99% of pixels are within 2 levels
+    (hardware bilinear weights have 8 fractional bits; PCA's mean and basis are float16)."""
+    st = luxel.open(store_path)
+    gl = shoot(page, mode="plt", rep=rep, frame=0, camera=CAM)
+    ref, fg = cpu(st, "plt", plts=rep)
+    c = compare(gl, ref, fg)
+    assert c["mask_mismatch"] < 0.005, c
+    assert c["mean"] < 0.6 and c["p99"] <= 2 and c["frac_gt4"] < 0.002, c
+
+
+def test_webgl_plt_equal_area_matches_cpu_renderer(browser, tmp_path_factory):
+    path = build_store(tmp_path_factory.getbasetemp(), "equal-area")
+    st = luxel.open(path)
+    assert st.plt_status(0)["params"]["parametrization"] == "equal-area"
+    with ViewServer(st) as srv:
+        pg = browser.new_page()
+        pg.goto(srv.url + f"?render=client&size={W}x{H}")
+        pg.evaluate("window.luxel.ready")
+        gl = shoot(pg, mode="plt", rep="raw", camera=CAM)
+        pg.close()
+    ref, fg = cpu(st, "plt")
+    c = compare(gl, ref, fg)
+    assert c["mask_mismatch"] < 0.005 and c["mean"] < 0.6 and c["p99"] <= 2, c
+    # Read as lat-long, the same textures would land elsewhere: the parametrization matters.
+    from luxel.render import plt_source
+
+    wrong, _ = cpu(st, "plt", plts=plt_source(st.plts(0)[0], parametrization="latlong"))
+    assert compare(gl, wrong, fg)["mean"] > 3 * c["mean"] + 0.5
+
+
+def test_modes_match_and_differ_as_they_should(page, store_path):
+    st = luxel.open(store_path)
+    plt = shoot(page, mode="plt", rep="raw", frame=0, camera=CAM)
+    phong = shoot(page, mode="phong", camera=CAM)
+    shadows = shoot(page, mode="phong-shadows", camera=CAM)
+    ref_phong, fg = cpu(st, "phong")
+    c = compare(phong, ref_phong, fg)
+    assert c["mask_mismatch"] < 0.005 and c["mean"] < 0.2 and c["p99"] <= 1, c
+    # Shadow map against shadow rays: the same shadows, up to the map's resolution at edges.
+    ref_sh, _ = cpu(st, "phong-shadows")
+    c = compare(shadows, ref_sh, fg)
+    assert c["mean"] < 2.0 and c["frac_gt4"] < 0.05, c
+    f = fg & (phong != 255).any(axis=2)
+    lum = lambda im: im[f].astype(float).mean()  # noqa: E731
+    # Shadows only take light away; the modes are visibly different pictures.
+    assert lum(shadows) < lum(phong) - 2
+    assert (shadows.astype(int) <= phong.astype(int) + 1)[f].mean() > 0.99
+    assert np.abs(plt.astype(int) - phong.astype(int))[f].mean() > 5
+    assert page.evaluate("window.luxel.state.mode") == "phong-shadows"
+
+
+def test_frames_change_the_image(page, store_path):
+    st = luxel.open(store_path)
+    f0 = shoot(page, mode="plt", rep="raw", frame=0, camera=CAM)
+    f1 = shoot(page, mode="plt", rep="raw", frame=1, camera=CAM)
+    # Frame 1 has radii 0.8: fewer foreground pixels, a different picture, and it matches
+    # the CPU's frame 1.
+    assert (f1 != 255).any(axis=2).mean() < (f0 != 255).any(axis=2).mean() - 0.01
+    assert (f1 != f0).any(axis=2).mean() > 0.2
+    ref, fg = cpu(st, "plt", frame=1)
+    c = compare(f1, ref, fg)
+    assert c["mask_mismatch"] < 0.005 and c["mean"] < 0.6, c
+    assert page.inner_text("#frameLabel") == "2 / 2"
+    shoot(page, frame=0)
+
+
+def test_colour_by_attribute_matches_cpu(page, store_path):
+    st = luxel.open(store_path)
+    gl = shoot(page, mode="plt", rep="raw", frame=0, colorBy="crack_distance", cmap="magma",
+               camera=CAM)
+    ref, fg = cpu(st, "plt", colors="crack_distance", cmap="magma")
+    c = compare(gl, ref, fg)
+    assert c["mask_mismatch"] < 0.005 and c["mean"] < 0.6 and c["p99"] <= 2, c
+    legend = page.inner_text("#legend")
+    assert "crack_distance" in legend
+    shoot(page, colorBy="auto")
+
+
+def test_keyboard_help_and_url_camera(page, server):
+    shoot(page, mode="plt", rep="raw", frame=0, camera=CAM)
+    page.keyboard.press("h")
+    assert page.is_visible("#help") and "orbit" in page.inner_text("#help")
+    page.keyboard.press("Escape")
+    assert not page.is_visible("#help")
+    page.keyboard.press("2")
+    page.wait_for_function("window.luxel.state.mode === 'phong'")
+    before = page.evaluate("window.luxel.state.camera.eye")
+    page.keyboard.press("d")  # orbit right
+    page.wait_for_function(f"window.luxel.state.camera.eye[0] !== {before[0]}")
+    page.wait_for_function("location.hash.includes('mode=phong')")
+    # A view is shared by its URL: a new tab with this hash shows the same camera and image.
+    url = page.url
+    pg2 = page.context.new_page()
+    pg2.goto(url)
+    pg2.evaluate("window.luxel.ready")
+    assert np.allclose(pg2.evaluate("window.luxel.state.camera.eye"),
+                       page.evaluate("window.luxel.state.camera.eye"), rtol=1e-5)
+    assert pg2.evaluate("window.luxel.state.mode") == "phong"
+    a = decode(pg2.evaluate("window.luxel.snapshot()"))
+    b = decode(page.evaluate("window.luxel.snapshot()"))
+    assert np.abs(a.astype(int) - b.astype(int)).max() <= 2
+    pg2.close()
+    page.keyboard.press("1")
+
+
+def test_mouse_orbit_and_wheel_zoom(page):
+    shoot(page, mode="phong", camera=CAM)
+    box = page.locator("#gl").bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    d0 = np.linalg.norm(np.subtract(CAM["eye"], CAM["target"]))
+    page.mouse.move(cx, cy)
+    page.mouse.down()
+    page.mouse.move(cx + 40, cy, steps=4)
+    page.mouse.up()
+    eye = page.evaluate("window.luxel.state.camera.eye")
+    assert not np.allclose(eye, CAM["eye"])
+    # Orbiting keeps the distance to the target.
+    assert np.linalg.norm(np.subtract(eye, CAM["target"])) == pytest.approx(d0, rel=1e-5)
+    page.mouse.wheel(0, 200)
+    page.wait_for_function(f"Math.hypot(...window.luxel.state.camera.eye.map((x, i) => x - "
+                           f"window.luxel.state.camera.target[i])) > {d0 * 1.05}")
+    page.click("#reset")
+    shoot(page, mode="plt")
+
+
+def test_screenshot_button_saves_png(page):
+    shoot(page, mode="plt", rep="raw", camera=CAM)
+    with page.expect_download() as dl:
+        page.click("#shot")
+    path = dl.value.path()
+    from PIL import Image
+
+    im = Image.open(path)
+    assert im.format == "PNG" and im.size == (W, H)
+    assert dl.value.suggested_filename.endswith(".png")
+
+
+def test_server_side_mode_streams_cpu_frames(browser, server, store_path):
+    pg = browser.new_page()
+    pg.goto(server.url + f"?render=server&size={W}x{H}&format=png")
+    pg.evaluate("window.luxel.ready")
+    img = shoot(pg, mode="plt", rep="vq4", frame=0, camera=CAM)
+    ref, fg = cpu(luxel.open(store_path), "plt", plts="vq4")
+    assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1  # the CPU image, losslessly
+    # The same controls drive it: a mode switch re-renders on the server.
+    img2 = shoot(pg, mode="phong")
+    assert np.abs(img2.astype(int) - img.astype(int))[fg].mean() > 5
+    r = pg.evaluate("window.luxel.benchmark(1.5)")
+    assert r["render"] == "server" and r["frames"] >= 3, r
+    assert "server: render" in pg.inner_text("#backend")
+    pg.close()
+
+
+def test_auto_mode_picks_server_for_software_webgl(browser, server):
+    pg = browser.new_page()
+    pg.goto(server.url + f"?size={W}x{H}")
+    pg.evaluate("window.luxel.ready")
+    info = pg.evaluate("window.luxel.info()")
+    assert info["software"] is True and info["render"] == "server"
+    assert "software WebGL" in pg.inner_text("#status")
+    pg.keyboard.press("g")  # the toggle
+    pg.wait_for_function("window.luxel.state.render === 'client'")
+    pg.close()
+
+
+def test_two_tabs_at_once(browser, server):
+    pages = [browser.new_page() for _ in range(2)]
+    for pg in pages:
+        pg.goto(server.url + f"?render=client&size={W}x{H}")
+    imgs = []
+    for pg in pages:
+        pg.evaluate("window.luxel.ready")
+        imgs.append(shoot(pg, mode="plt", rep="pca8", camera=CAM))
+    assert np.array_equal(imgs[0], imgs[1])
+    assert (imgs[0] != 255).any(axis=2).mean() > 0.25
+    for pg in pages:
+        pg.close()
