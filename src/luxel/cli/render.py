@@ -9,6 +9,7 @@ fail (options, frames, textures, cameras) runs before the first file is written.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import logging
 import sys
@@ -89,6 +90,8 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
     g.add_argument("--light", default=None,
                    help="phong: X,Y,Z direction towards the light, camera frame (right, up, back)")
     g.add_argument("--background", default="1,1,1", help="R,G,B linear background")
+    g.add_argument("--visibility", choices=["raster", "raycast"], default=None,
+                   help="how each pixel's sphere is found (default: the renderer's, raster)")
     g.add_argument("--aa", type=int, default=None,
                    help="supersampling: AA x AA rays per pixel (default 2; 1 with --bench and "
                         "the reference shadings, which sample within the pixel themselves)")
@@ -332,6 +335,8 @@ def run(args: argparse.Namespace) -> int:
     kw.update(colors=colors, cmap=args.cmap, color_range=vrange,
               background=floats(args.background, 3, "--background"),
               supersample=args.aa or (1 if args.bench or args.shading in REFERENCE else 2))
+    if args.visibility is not None:
+        kw["visibility"] = args.visibility
     if args.shading.startswith("phong"):
         kw["phong"] = Phong(light=floats(args.light, 3, "--light")) if args.light else Phong()
 
@@ -341,15 +346,18 @@ def run(args: argparse.Namespace) -> int:
     _check_cameras(shots, first, source)
     pngs, npys = ([], []) if args.bench else _outputs(args, shots)
 
+    render_mod = importlib.import_module("luxel.render")  # the attribute luxel.render is the function
+
     def load(k: int):
+        """Everything an image of frame k needs, prepared in the prefetch thread."""
         from ..accel import build
 
         f = first if k == frames[0] else scene[k]
         plts = None
         if args.shading == "plt":
-            from ..render import load_plts
-
-            plts = load_plts(store, frame=k, rep=reps[k])
+            plts = render_mod.load_plts(store, frame=k, rep=reps[k])
+        if kw.get("visibility", "raster") == "raster" and hasattr(render_mod, "bricks_for"):
+            render_mod.bricks_for(f)  # the splatting bricks, cached per frame by the renderer
         return f, build(f), plts
 
     def shade(s: _Shot, data, out, bar=None):
@@ -458,6 +466,15 @@ def _bench(args, shots, data, shade, source, reps, wh, kw) -> int:
         "fps": round(len(shots) / dt, 3), "frames": len(shots), "seconds": round(dt, 6),
         "shading": args.shading, "plt": reps.get(shots[0].frame), "particles": len(f),
         "size": f"{wh[0]}x{wh[1]}", "aa": kw["supersample"], "threads": get_threads(),
-        "input": source, "frame": shots[0].frame,
+        "visibility": kw.get("visibility", _default("visibility")), "input": source, "frame": shots[0].frame,
         "samples": kw.get("samples"), "luxel": __version__}))
     return 0
+
+
+def _default(param: str):
+    """The renderer's default for keyword ``param`` (None if it has no such parameter)."""
+    import inspect
+
+    render_fn = importlib.import_module("luxel.render").render
+    p = inspect.signature(render_fn).parameters.get(param)
+    return None if p is None or p.default is inspect.Parameter.empty else p.default
