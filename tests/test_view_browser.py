@@ -304,3 +304,17 @@ def test_two_tabs_at_once(browser, server):
     assert (imgs[0] != 255).any(axis=2).mean() > 0.25
     for pg in pages:
         pg.close()
+
+
+@pytest.mark.parametrize("n,res", [(1_000_000, 16), (1_000_000, 32), (4_000_000, 16)])
+def test_atlas_layout_respects_gpu_limits(page, n, res):
+    """1M particles fit this GPU's texture size and layer limits; a set that cannot fit is an
+    error message, not a broken picture."""
+    info = page.evaluate("window.luxel.info()")
+    lay = page.evaluate(f"window.luxel.layout({n}, {res})")
+    assert lay["width"] <= info["maxTexture"] and lay["height"] <= info["maxTexture"]
+    assert lay["layers"] <= info["maxLayers"]
+    assert lay["tx"] * lay["ty"] * lay["layers"] >= n
+    assert lay["width"] == lay["tx"] * (res + 2)
+    with pytest.raises(Exception, match="exceed"):
+        page.evaluate(f"window.luxel.layout({info['maxLayers'] * (info['maxTexture'] // (res + 2)) ** 2 + 1}, {res})")

@@ -1,6 +1,9 @@
 // remote.js — server-side rendering: send the view over a WebSocket, show the JPEGs that come
-// back. At most one request is in flight; a view changed meanwhile is sent when the frame
-// arrives, so the stream runs as fast as the server renders and never queues stale views.
+// back. At most DEPTH requests are in flight (2: the server renders the next view while this
+// page receives and decodes the last), a view changed meanwhile is sent when a frame
+// arrives, and the server renders only the newest request it holds, so the stream runs as
+// fast as the server renders and never queues stale views.
+const DEPTH = 2;
 
 export class RemoteRenderer {
   constructor(canvas, url) {
@@ -8,7 +11,7 @@ export class RemoteRenderer {
     this.ctx = canvas.getContext('2d');
     this.url = url;
     this.pending = null;     // newest view not yet sent
-    this.inFlight = false;
+    this.inFlight = 0;
     this.frames = 0;
     this.last = null;        // header of the last frame shown
     this.onframe = null;
@@ -23,7 +26,7 @@ export class RemoteRenderer {
       ws.binaryType = 'arraybuffer';
       ws.onopen = () => { this.ws = ws; resolve(); this.flush(); };
       ws.onerror = () => reject(new Error('the server-side renderer is unreachable'));
-      ws.onclose = () => { this.ws = null; this.inFlight = false; };
+      ws.onclose = () => { this.ws = null; this.inFlight = 0; };
       ws.onmessage = (ev) => this.receive(ev.data);
     });
     return this.ready;
@@ -35,10 +38,10 @@ export class RemoteRenderer {
   }
 
   flush() {
-    if (!this.ws || this.inFlight || !this.pending) return;
+    if (!this.ws || this.inFlight >= DEPTH || !this.pending) return;
     const v = { ...this.pending, id: ++this.id };
     this.pending = null;
-    this.inFlight = true;
+    this.inFlight++;
     this.ws.send(JSON.stringify(v));
   }
 
@@ -61,7 +64,9 @@ export class RemoteRenderer {
         if (this.onframe) this.onframe(header);
       }
     } finally {
-      this.inFlight = false;
+      // A request the server skipped (a newer one replaced it) gets no reply: the reply to
+      // the newest one settles every older request.
+      this.inFlight = header.id === this.id ? 0 : Math.max(0, this.inFlight - 1);
       this.flush();
     }
   }

@@ -469,6 +469,8 @@ window.luxel = {
     if (S.render === 'client') drawNow();
     return snapshotCanvas().toDataURL('image/png');
   },
+  // The atlas layout this GPU would use for `tiles` textures of res x res (throws if none fits).
+  layout(tiles, res) { return gl.layout(tiles, res); },
   info() {
     return { renderer: gl ? gl.rendererName : null, software: gl ? gl.software : null, glError,
       render: S.render, maxTexture: gl && gl.maxTexture, maxLayers: gl && gl.maxLayers,
@@ -488,6 +490,8 @@ window.luxel = {
           if (performance.now() - t0 > seconds * 1000) { remote.onframe = prev; resolve(); return; }
           S.camera.orbit(degPerFrame * Math.PI / 180, 0); requestRemote();
         };
+        // Two views in flight: the server renders one while the page decodes the other.
+        S.camera.orbit(degPerFrame * Math.PI / 180, 0); requestRemote();
         S.camera.orbit(degPerFrame * Math.PI / 180, 0); requestRemote();
       });
       n = remote.frames - before;
