@@ -356,9 +356,12 @@ def run(args: argparse.Namespace) -> int:
         plts = None
         if args.shading == "plt":
             plts = render_mod.load_plts(store, frame=k, rep=reps[k])
-        if kw.get("visibility", "raster") == "raster" and hasattr(render_mod, "bricks_for"):
+        raster = kw.get("visibility", _default("visibility")) == "raster"
+        if raster and hasattr(render_mod, "bricks_for"):
             render_mod.bricks_for(f)  # the splatting bricks, cached per frame by the renderer
-        return f, build(f), plts
+        # PLT shading after splatting traces no ray: it needs no acceleration structure.
+        acc = None if args.shading == "plt" and raster else build(f)
+        return f, acc, plts
 
     def shade(s: _Shot, data, out, bar=None):
         f, acc, plts = data
@@ -439,8 +442,7 @@ class _SampleBar:
         if self._bar is None:
             self._bar = progress(int(total), "samples", self._quiet, unit="spp")
         self._bar.total = int(total)
-        self._bar.n = int(done)
-        self._bar.refresh()
+        self._bar.update(int(done) - self._bar.n)
 
     def close(self) -> None:
         if self._bar is not None:
