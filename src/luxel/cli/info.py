@@ -4,7 +4,6 @@ file, or what a store holds (frames, PLTs, representations with their metrics)."
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from ._util import frame_range, is_store, read_options
 
