@@ -8,6 +8,9 @@ Shading models
 ``phong-shadows``  the same, with a shadow ray per lit point (the paper's baseline)
 ``plt``            particle colour x T, T looked up bilinearly in the particle's baked
                    texture (raw, culled, VQ or PCA, decoded per pixel); no secondary rays
+``reference-ao``   colour x T with T estimated per pixel by Monte Carlo with the bake's
+``reference-di``   model (AmbientOcclusion / DiffuseInterreflection): the ground truth of
+                   ``plt``, progressive, slow
 =================  ==========================================================================
 
 The result is a linear float32 (H, W, 3) image; :func:`write_png` encodes it as sRGB. For
@@ -38,12 +41,13 @@ from ._plt import plt_pca_kernel, plt_raw_kernel
 from ._raster import Bricks, build_bricks, raster_visibility
 from .image import to_srgb8, write_npy, write_png
 from .plt import KIND_PCA, PLTSource, load_plts, plt_source
+from .reference import REFERENCE_SHADINGS, reference_model, reference_T
 
 __all__ = ["Camera", "Phong", "render", "SHADINGS", "write_png", "write_npy", "to_srgb8",
-           "resolve_colors", "PLTSource", "plt_source", "load_plts"]
+           "resolve_colors", "PLTSource", "plt_source", "load_plts", "reference_T"]
 
 PHONG_SHADINGS = {"phong": SHADE_PHONG, "phong-shadows": SHADE_PHONG_SHADOWS}
-SHADINGS = (*PHONG_SHADINGS, "plt")
+SHADINGS = (*PHONG_SHADINGS, "plt", *REFERENCE_SHADINGS)
 
 
 @dataclass(frozen=True)
@@ -171,6 +175,11 @@ def render(
     phong: Phong | None = None,
     background: npt.ArrayLike = (1.0, 1.0, 1.0),
     supersample: int = 1,
+    model: object = None,
+    samples: int | None = None,
+    seed: int = 0,
+    time_budget: float | None = None,
+    progress: object = None,
     accel: _accel.AccelType | None = None,
     visibility: str = "raster",
     threads: int | None = None,
@@ -184,7 +193,7 @@ def render(
     scene : Scene, Frame, or a :class:`luxel.store.Store` (its scene, and its textures for
         ``plt``)
     camera : Camera, optional — default :meth:`Camera.fit` (800 x 600)
-    shading : "phong", "phong-shadows" or "plt"
+    shading : "phong", "phong-shadows", "plt", "reference-ao" or "reference-di"
     colors : see :func:`luxel.render.colors.resolve_colors` (None, "type", an attribute
         name, 3 linear RGB numbers, or (N, 3) linear RGB)
     frame : int — which frame of a Scene or Store
@@ -193,6 +202,12 @@ def render(
         Store, a representation name ("raw" (default), "cull", "vq4", "pca8", or "vq" /
         "pca" for the only one of that kind). Arrays are taken as lat-long; use
         :func:`plt_source` (``parametrization="equal-area"``) otherwise.
+    model : for reference shadings: a :class:`luxel.AmbientOcclusion` /
+        :class:`luxel.DiffuseInterreflection` (default: the model's defaults)
+    samples : reference shadings: Monte Carlo samples per pixel (default 64)
+    seed : reference shadings: key of the random numbers
+    time_budget : reference shadings: seconds; stop after the pass that exceeds it
+    progress : reference shadings: True for a progress bar, or a callable(done, total)
     cmap, color_range : colormap name and (lo, hi) when colouring by an attribute
     phong : Phong parameters (light, weights)
     background : 3 floats, linear RGB (default white)
@@ -217,6 +232,7 @@ def render(
     if src is not None and src.n != len(f):
         raise RenderError(f"the textures ({src.name}) are for {src.n} particles, the frame "
                           f"has {len(f)}")
+    ref_model = reference_model(shading, model) if shading in REFERENCE_SHADINGS else None
     if camera is None:
         camera = Camera.fit(f)
     ph = phong or Phong()
@@ -229,9 +245,12 @@ def render(
     if visibility not in VISIBILITY:
         raise RenderError(f"visibility must be one of {VISIBILITY}, got {visibility!r}")
     cols = resolve_colors(f, colors, cmap, color_range)
-    acc = accel if accel is not None else accel_for(f)
-    if len(acc.radii) != len(f):
-        raise RenderError("the acceleration structure was built for another frame")
+    # PLT shading after splatting traces no ray: no acceleration structure to build.
+    acc = None
+    if accel is not None or src is None or visibility == "raycast":
+        acc = accel if accel is not None else accel_for(f)
+        if len(acc.radii) != len(f):
+            raise RenderError("the acceleration structure was built for another frame")
     # A camera inside a particle would see only that particle's inside.
     inside = _inside(f.positions, f.radii, *camera.eye)
     if inside >= 0:
@@ -257,14 +276,20 @@ def render(
         else:
             visibility_kernel(acc, raster, bands, 4, hits, depth)
         shaded = image if ss == 1 else np.empty((hs, ws, 3), np.float32)
-        if src is None:
+        if ref_model is not None:
+            tval, _ = reference_T(acc, raster, hits, depth, bands, 4, ref_model, samples,
+                                  seed, time_budget, progress)
+            fg = hits >= 0
+            shaded[...] = bg
+            shaded[fg] = cols[hits[fg]] * tval[fg][:, None]
+        elif src is None:
             phong_kernel(acc, raster, hits, depth, cols, bg, PHONG_SHADINGS[shading], params,
                          light, bands, 4, shaded)
         elif src.kind == KIND_PCA:
-            plt_pca_kernel(raster, hits, depth, acc.centers, cols, bg, src.planes,
+            plt_pca_kernel(raster, hits, depth, f.positions, cols, bg, src.planes,
                            src.coef, src.index, src.res, src.res, src.param, bands, 4, shaded)
         else:
-            plt_raw_kernel(raster, hits, depth, acc.centers, cols, bg, src.tex,
+            plt_raw_kernel(raster, hits, depth, f.positions, cols, bg, src.tex,
                            src.index, src.factor, src.res, src.res, src.param, bands, 4, shaded)
         if ss > 1:
             box_downsample(shaded, ss, image)
