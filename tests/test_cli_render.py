@@ -326,3 +326,40 @@ def test_sigint_in_a_real_process(xyz, tmp_path):
     for n in names:
         assert np.asarray(Image.open(d / n)).shape == (16, 16, 3)
     assert _files(tmp_path) == ["seq"]  # no movie, no partial movie
+
+
+@pytest.mark.parametrize("shading, extra, model", [
+    ("reference-ao", ["--max-distance", "3"], luxel.AmbientOcclusion(3.0)),
+    ("reference-di", ["--bounces", "1", "--albedo", "0.5", "--sun", "1,-1,2:2"],
+     luxel.DiffuseInterreflection(1, 0.5, 1.0, luxel.Sun((1, -1, 2), 2.0))),
+])
+def test_reference_shadings_equal_the_api(baked, xyz, tmp_path, shading, extra, model):
+    for src in (baked, xyz):
+        npy = tmp_path / "r.npy"
+        args = ["render", src, "--shading", shading, "--samples", "2", "--seed", "3",
+                "--size", "24x16", "-o", tmp_path / "r.png", "--npy", npy, "-q"] + extra
+        if src == xyz:
+            args += ["--radius", "0.8"]
+        assert _run(args) == 0
+        f = ls.open(baked).scene[0] if src == baked else luxel.read(xyz, radius=0.8)[0]
+        want = lr.render(f, _cam(f, 24, 16), shading, model=model, samples=2, seed=3)
+        np.testing.assert_array_equal(np.load(npy), want)
+        assert (want < 0.99).any()
+
+
+def test_plt_series_with_prefetched_textures(tmp_path):
+    p = tmp_path / "three.zarr"
+    s = luxel.Scene([examples.cracked_block(4, 4, 3, seed=k)[0] for k in range(3)])
+    bake_to_store(ls.create(p, s), AmbientOcclusion(), 4, 1, 0, progress=False)
+    compress_store(ls.open(p, "r+"), vq=2, cull=False, progress=False)
+    d = tmp_path / "out"
+    assert _run(["render", p, "--shading", "plt", "--plt", "vq", "--frames", "0:3", "--size",
+                 "32x24", "--aa", "1", "--npy", d / "f_%d.npy", "--movie", d / "m.mp4",
+                 "-q"]) == 0
+    assert _files(d) == ["f_0.npy", "f_1.npy", "f_2.npy", "m.mp4"]
+    st = ls.open(p)
+    cam = _cam(st.scene[0], 32, 24)
+    for k in range(3):
+        np.testing.assert_array_equal(np.load(d / f"f_{k}.npy"),
+                                      lr.render(st, cam, "plt", frame=k, plts="vq2"))
+    assert iio.imread(d / "m.mp4").shape == (3, 24, 32, 3)
