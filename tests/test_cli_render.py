@@ -267,6 +267,7 @@ def test_bench_prints_one_json_line_and_writes_nothing(baked, tmp_path, monkeypa
     (["--sun", "0,0,1:3", "--shading", "reference-ao"], 2, "--sun needs --shading reference-di"),
     (["--frames", "0:2", "-o", "{tmp}/same.png", "--orbit", "2", "--camera-path", "y"], 2, "not both"),
     (["--exposure", "0"], 2, "--exposure must be positive"),
+    (["--movie", "{tmp}/out/m.mp4", "--crf", "60"], 2, "--crf must be in 0..51"),
 ])
 def test_camera_and_option_errors_write_nothing(xyz, tmp_path, capsys, extra, code, msg):
     p0 = luxel.read(xyz, radius=0.8)[0].positions[0]

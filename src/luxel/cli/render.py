@@ -302,6 +302,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--aa must be in 1..16, got {args.aa}")
     if not args.exposure > 0:
         raise UsageError(f"--exposure must be positive, got {args.exposure}")
+    if not 0 <= args.crf <= 51:
+        raise UsageError(f"--crf must be in 0..51 (x264), got {args.crf}")
     fps = 30.0 if args.fps is None else args.fps
     if not fps > 0:
         raise UsageError(f"--fps must be positive, got {args.fps}")
