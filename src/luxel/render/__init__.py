@@ -40,11 +40,13 @@ from .colors import resolve_colors, srgb_to_linear
 from ._plt import plt_pca_kernel, plt_raw_kernel
 from ._raster import Bricks, build_bricks, raster_visibility
 from .image import to_srgb8, write_npy, write_png
-from .plt import KIND_PCA, PLTSource, load_plts, plt_source
+from .plt import KIND_PCA, PLTSource, load_plts, plt_source, resolve_rep
 from .reference import REFERENCE_SHADINGS, reference_model, reference_T
+from .diff import DiffResult, diff
 
 __all__ = ["Camera", "Phong", "render", "SHADINGS", "write_png", "write_npy", "to_srgb8",
-           "resolve_colors", "PLTSource", "plt_source", "load_plts", "reference_T"]
+           "resolve_colors", "PLTSource", "plt_source", "load_plts", "resolve_rep", "reference_T",
+           "accel_for", "bricks_for", "diff", "DiffResult"]
 
 PHONG_SHADINGS = {"phong": SHADE_PHONG, "phong-shadows": SHADE_PHONG_SHADOWS}
 SHADINGS = (*PHONG_SHADINGS, "plt", *REFERENCE_SHADINGS)

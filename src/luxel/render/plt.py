@@ -20,7 +20,7 @@ import numpy as np
 from .._sphere import PARAMETRIZATIONS
 from ..errors import RenderError
 
-__all__ = ["PLTSource", "plt_source", "load_plts"]
+__all__ = ["PLTSource", "plt_source", "load_plts", "resolve_rep"]
 
 KIND_TABLE = "table"   # a texture row per particle or per codeword, via an index
 KIND_PCA = "pca"
@@ -151,7 +151,19 @@ def plt_source(plts: object, *, parametrization: str | None = None, frame: int =
                   param, name or "raw")
 
 
-def _pick_rep(store, frame: int, rep: str) -> str:
+def resolve_rep(store, frame: int, rep: str) -> str:
+    """The stored name of representation ``rep`` of ``frame``: "raw", an exact name, or the
+    only one of kind "vq" / "pca". RenderError (listing what is stored) if there is none, or
+    several of the kind. Cheap: reads only the store's metadata."""
+    if rep == "raw":
+        status = store.plt_status(frame)
+        if status is None:
+            raise RenderError(f"{store.where(frame)}: no baked textures; run `luxel bake` first")
+        if not status["complete"]:
+            raise RenderError(f"{store.where(frame)}: the bake is incomplete "
+                              f"({status['chunks_done']} of {status['n_chunks']} chunks); run "
+                              "`luxel bake` again to finish it")
+        return "raw"
     names = store.reps(frame)
     if rep in names:
         return rep
@@ -200,7 +212,7 @@ def load_plts(store: object, frame: int = 0, rep: str = "raw") -> PLTSource:
         if codes.dtype == np.float16:
             codes = codes.astype(np.float32)
         return _table(codes, np.arange(n, dtype=np.int32), n, param, "raw", factor)
-    name = _pick_rep(st, k, rep)
+    name = resolve_rep(st, k, rep)
     obj = load_rep(st, k, name)
     src = plt_source(obj, parametrization=pname, name=name)
     if src.n != st.frame_n(k):
