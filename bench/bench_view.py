@@ -9,7 +9,8 @@ seeded synthetic AO-like textures (``luxel.compress.synthetic``; frame rates do 
 on texture content) plus a ``pca8`` representation, in a temporary folder.
 
 Client rows: the page orbits the camera 1 degree per frame for ``--seconds`` and counts
-frames drawn and finished (``gl.finish()``), in Chromium with Mesa's llvmpipe
+frames drawn, read back (one pixel, which waits for the GPU process) and shown at the next
+display refresh; ``draw ms`` is the time from draw call to read-back. In Chromium with Mesa's llvmpipe
 (``--use-gl=angle --use-angle=gl-egl``) and, as the baseline, Chromium's default software
 GL (SwiftShader). Server rows: the same orbit in the server-side mode, frames rendered by
 ``luxel.render``, JPEG-encoded, sent over the WebSocket, decoded and drawn by the page;
@@ -74,7 +75,7 @@ def client_fps(url: str, flags: list[str], size: int, seconds: float, modes) -> 
             pg.evaluate("window.luxel.benchmark(0.5)")  # warm-up (shader compile, first upload)
             r = pg.evaluate(f"window.luxel.benchmark({seconds})")
             out.append({"mode": mode, "rep": rep, "fps": r["fps"], "frames": r["frames"],
-                        "renderer": renderer, "load_s": load})
+                        "draw_ms": r["draw_ms"], "renderer": renderer, "load_s": load})
         ctx.close()
     return out
 
@@ -109,7 +110,8 @@ def render_only_fps(store, size: int, seconds: float, mode: str, rep: str) -> fl
     kw = {"plts": load_plts(store, 0, rep)} if mode == "plt" else {}
     buf = np.empty((size, size, 3), np.float32)
     acc = accel_for(f)
-    luxel.render(f, cam, mode, out=buf, accel=acc, **kw)  # warm-up
+    for c in cam.orbit(3):  # warm-up: compilation, caches
+        luxel.render(f, c, mode, out=buf, accel=acc, **kw)
     cams = cam.orbit(360)
     t0 = time.perf_counter()
     n = 0
@@ -159,15 +161,15 @@ def main(argv=None) -> int:
         print(f"\nN = {n}, {args.size}x{args.size}, {os.cpu_count()} cores, "
               f"{args.seconds:g} s per row")
         print(f"client renderer: {rows[0]['renderer']}\n")
-        print("| back end | mode | textures | fps | SwiftShader fps (baseline) | ratio | load s |")
-        print("|---|---|---|---|---|---|---|")
+        print("| back end | mode | textures | fps | draw ms | SwiftShader fps (baseline) | ratio | load s |")
+        print("|---|---|---|---|---|---|---|---|")
         for r in rows:
             b = base.get((r["mode"], r["rep"]))
             bf = f"{b['fps']:.1f}" if b else "-"
             ratio = f"{r['fps'] / b['fps']:.1f}" if b and b["fps"] > 0 else "-"
             rep = r["rep"] if r["mode"] == "plt" else "-"
-            print(f"| WebGL2 llvmpipe | {r['mode']} | {rep} | {r['fps']:.1f} | {bf} | {ratio} | "
-                  f"{r['load_s']:.1f} |")
+            print(f"| WebGL2 llvmpipe | {r['mode']} | {rep} | {r['fps']:.1f} | {r['draw_ms']:.0f} | "
+                  f"{bf} | {ratio} | {r['load_s']:.1f} |")
         print("\n| back end | mode | textures | end-to-end fps | luxel.render alone fps (baseline) | ratio |")
         print("|---|---|---|---|---|---|")
         for r in srows:

@@ -208,9 +208,8 @@ class Source:
         if st is not None and st.get("complete"):
             out.append("raw")
             for name in self.store.reps(k):
-                try:
-                    _, params, _ = self.store.read_rep(k, name)
-                except LuxelError:
+                params = self._rep_attrs(k, name).get("params", {})
+                if params.get("kind") not in ("cull", "vq", "pca"):
                     continue
                 if params.get("kind") == "pca" and int(params.get("k", 0)) > MAX_PCA_K:
                     continue
@@ -231,12 +230,18 @@ class Source:
             parts.append(id(self.scene))
         return hashlib.sha1(json.dumps(parts, default=str).encode()).hexdigest()[:16]
 
-    def _rep_created(self, k: int, name: str) -> str:
-        p = self.store.frame_dir(k) / "reps" / name / "zarr.json"
+    def _rep_attrs(self, k: int, name: str) -> dict[str, Any]:
+        """The attributes of representation ``name`` (docs/store.md), without its arrays."""
+        import zarr
+
         try:
-            return json.loads(p.read_text())["attributes"].get("created", "")
-        except (OSError, ValueError, KeyError):
-            return ""
+            return dict(zarr.open_group(self.store.frame_dir(k) / "reps" / name, mode="r",
+                                        zarr_format=3).attrs)
+        except (OSError, ValueError, KeyError, LookupError):
+            return {}
+
+    def _rep_created(self, k: int, name: str) -> str:
+        return str(self._rep_attrs(k, name).get("created", ""))
 
     # -- description ----------------------------------------------------------------------
     def info(self) -> dict[str, Any]:
@@ -310,8 +315,8 @@ class Source:
         factor = float(st["scale"]) / 255.0
         n = int(st["n"])
         if rep == "raw":
-            t, _ = self.store.plts(k)
-            tiles = _codes_u8(t, factor) if u8 else t.astype(np.float16)
+            # The stored codes as they are (a quarter of the float32 memory: 256 MB at 1M).
+            tiles, _ = self.store.plts(k, decode=False)
             return Textures("atlas", res, param, tiles, np.arange(n, dtype=np.uint32),
                             factor if u8 else 1.0)
         obj = load_rep(self.store, k, rep)

@@ -36,7 +36,9 @@ export class GLRenderer {
     this.maxLayers = gl.getParameter(gl.MAX_ARRAY_TEXTURE_LAYERS);
     this.n = 0;
     this.tex = null;
-    this.shadowSize = Math.min(2048, this.maxTexture);
+    // A software rasteriser pays per shadow-map texel every frame (2048^2: ~0.25 s with
+    // llvmpipe on 2 cores); a quarter of the texels keeps Phong + shadows interactive there.
+    this.shadowSize = Math.min(this.software ? 1024 : 2048, this.maxTexture);
   }
 
   async init(base) {

@@ -476,11 +476,12 @@ window.luxel = {
       render: S.render, maxTexture: gl && gl.maxTexture, maxLayers: gl && gl.maxLayers,
       layout: gl && gl.tex ? gl.tex.lay : null, hash: location.hash };
   },
-  // Orbit continuously for `seconds`; frames per second actually shown (client: draws
-  // finished with gl.finish(); server: JPEG frames received, decoded and drawn).
-  async benchmark(seconds = 5, degPerFrame = 1) {
+  // Orbit continuously for `seconds`; frames per second actually shown (client: frames
+  // drawn and read back, one per display refresh unless !paced; server: JPEG frames
+  // received, decoded and drawn). draw_ms: client time per frame from draw to read-back.
+  async benchmark(seconds = 5, degPerFrame = 1, paced = true) {
     const t0 = performance.now();
-    let n = 0;
+    let n = 0, drawMs = 0;
     if (S.render === 'server') {
       const before = remote.frames;
       await new Promise((resolve) => {
@@ -496,17 +497,23 @@ window.luxel = {
       });
       n = remote.frames - before;
     } else {
+      // Reading one pixel back waits until the frame is really drawn (gl.finish() need not
+      // in Chromium, whose GPU process runs behind the page); then wait for the next
+      // display refresh, as an interactive page does.
+      const px = new Uint8Array(4);
       while (performance.now() - t0 < seconds * 1000) {
+        const t = performance.now();
         S.camera.orbit(degPerFrame * Math.PI / 180, 0);
         drawNow();
-        gl.gl.finish();
+        gl.gl.readPixels(0, 0, 1, 1, gl.gl.RGBA, gl.gl.UNSIGNED_BYTE, px);
+        drawMs += performance.now() - t;
         n++;
-        await new Promise((r) => requestAnimationFrame(r));
+        if (paced) await new Promise((r) => requestAnimationFrame(r));
       }
     }
     const dt = (performance.now() - t0) / 1000;
-    return { frames: n, seconds: dt, fps: n / dt, render: S.render, renderer: gl ? gl.rendererName : null,
-      width: $('gl').width, height: $('gl').height };
+    return { frames: n, seconds: dt, fps: n / dt, draw_ms: n ? drawMs / n : null, render: S.render,
+      renderer: gl ? gl.rendererName : null, width: $('gl').width, height: $('gl').height };
   },
 };
 window.luxel.ready = main().catch((e) => { status(`error: ${e.message || e}`, true); throw e; });
