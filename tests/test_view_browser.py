@@ -115,6 +115,7 @@ def test_page_loads_store_and_draws(page, store_path):
     info = page.evaluate("window.luxel.info()")
     assert "llvmpipe" in info["renderer"] or info["renderer"], info
     assert info["render"] == "client" and info["glError"] is None
+    assert page.is_visible("#gl") and not page.is_visible("#remote")
     img = shoot(page, mode="plt", rep="raw", frame=0, camera=CAM)
     assert img.shape == (H, W, 3)
     fg = (img != 255).any(axis=2).mean()
@@ -269,6 +270,7 @@ def test_server_side_mode_streams_cpu_frames(browser, server, store_path):
     pg.goto(server.url + f"?render=server&size={W}x{H}&format=png")
     pg.evaluate("window.luxel.ready")
     img = shoot(pg, mode="plt", rep="vq4", frame=0, camera=CAM)
+    assert pg.is_visible("#remote") and not pg.is_visible("#gl")  # what the user sees
     ref, fg = cpu(luxel.open(store_path), "plt", plts="vq4")
     assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1  # the CPU image, losslessly
     # The same controls drive it: a mode switch re-renders on the server.

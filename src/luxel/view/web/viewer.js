@@ -152,6 +152,13 @@ function tick() {
   $('fps').textContent = `${fpsTimes.length} fps`;
 }
 
+// The readout says "idle" once nothing has been drawn for a second (frames are drawn on demand).
+setInterval(() => {
+  const t = performance.now();
+  while (fpsTimes.length && fpsTimes[0] < t - 1000) fpsTimes.shift();
+  if (!fpsTimes.length) $('fps').textContent = 'idle';
+}, 500);
+
 function requestDraw() {
   if (drawScheduled) return;
   drawScheduled = true;
