@@ -320,3 +320,75 @@ def test_atlas_layout_respects_gpu_limits(page, n, res):
     assert lay["width"] == lay["tx"] * (res + 2)
     with pytest.raises(Exception, match="exceed"):
         page.evaluate(f"window.luxel.layout({info['maxLayers'] * (info['maxTexture'] // (res + 2)) ** 2 + 1}, {res})")
+
+
+def test_positions_first_then_textures(browser, server):
+    """With the atlas layers held back, the page still draws every particle (Phong-lit
+    stand-in) from positions and radii alone; once the layers arrive it switches to PLTs."""
+    pg = browser.new_page()
+    held: list = []
+    pg.route("**/tex/raw/layer/**", lambda route: held.append(route))
+    pg.goto(server.url + f"?render=client&size={W}x{H}&mode=plt&rep=raw")
+    pg.wait_for_function("document.getElementById('count').textContent.includes('particles')")
+    pg.wait_for_function("window.luxel.info().layout !== null")  # textures begun, no layer yet
+    early = decode(pg.evaluate("window.luxel.snapshot()"))
+    assert (early != 255).any(axis=2).mean() > 0.25
+    assert "layer 1 of" in pg.inner_text("#status")
+    for route in held:
+        route.continue_()
+    pg.unroute("**/tex/raw/layer/**")
+    pg.evaluate("window.luxel.ready")
+    late = decode(pg.evaluate("window.luxel.snapshot()"))
+    f = (late != 255).any(axis=2)
+    assert np.abs(late.astype(int) - early.astype(int))[f].mean() > 5
+    assert pg.inner_text("#status") == ""
+    pg.close()
+
+
+def test_time_series_prefetch_and_play(browser, server):
+    pg = browser.new_page()
+    urls: list[str] = []
+    pg.on("request", lambda r: urls.append(r.url))
+    pg.goto(server.url + f"?render=client&size={W}x{H}&mode=phong&frame=0")
+    pg.evaluate("window.luxel.ready")
+    # Frame 1's geometry is fetched ahead while frame 0 is shown.
+    assert any(u.endswith("/api/frame/1/positions") for u in urls)
+    pg.click("#play")
+    pg.wait_for_function("window.luxel.state.frame === 1")
+    pg.keyboard.press(" ")  # pause
+    assert pg.evaluate("window.luxel.state.playing") is False
+    pg.keyboard.press("ArrowRight")
+    pg.wait_for_function("window.luxel.state.frame !== 1 || document.getElementById('frameLabel')"
+                         ".textContent === '2 / 2'")
+    pg.close()
+
+
+def test_touch_pinch_zooms_and_drag_orbits(browser, server):
+    """Two touch pointers moving apart zoom in; one pointer orbits (pointer events, as a
+    touch screen sends them)."""
+    pg = browser.new_page()
+    pg.goto(server.url + f"?render=client&size={W}x{H}&mode=phong")
+    pg.evaluate("window.luxel.ready")
+    pg.evaluate(f"window.luxel.set({json.dumps({'camera': CAM})})")
+    d0 = float(np.linalg.norm(np.subtract(CAM["eye"], CAM["target"])))
+    pg.evaluate("""() => {
+      const el = document.getElementById('view');
+      const ev = (type, id, x, y) => el.dispatchEvent(new PointerEvent(type,
+        {pointerId: id, pointerType: 'touch', clientX: x, clientY: y, isPrimary: id === 1, bubbles: true}));
+      ev('pointerdown', 1, 90, 80); ev('pointerdown', 2, 110, 80);
+      for (let k = 1; k <= 5; k++) { ev('pointermove', 1, 90 - 8 * k, 80); ev('pointermove', 2, 110 + 8 * k, 80); }
+      ev('pointerup', 1, 50, 80); ev('pointerup', 2, 150, 80);
+    }""")
+    c = pg.evaluate("window.luxel.state.camera")
+    d1 = float(np.linalg.norm(np.subtract(c["eye"], c["target"])))
+    assert d1 < 0.6 * d0  # fingers 20 px -> 100 px apart
+    pg.evaluate("""() => {
+      const el = document.getElementById('view');
+      const ev = (type, x) => el.dispatchEvent(new PointerEvent(type,
+        {pointerId: 3, pointerType: 'touch', clientX: x, clientY: 80, isPrimary: true, bubbles: true}));
+      ev('pointerdown', 100); ev('pointermove', 130); ev('pointerup', 130);
+    }""")
+    c2 = pg.evaluate("window.luxel.state.camera")
+    assert not np.allclose(c2["eye"], c["eye"])
+    assert float(np.linalg.norm(np.subtract(c2["eye"], c2["target"]))) == pytest.approx(d1, rel=1e-5)
+    pg.close()

@@ -322,18 +322,9 @@ def test_cli_view_serves_until_stopped(store_path):
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.close()
-    code = ("import sys\n"
-            "try:\n    from luxel.cli.view import add_parser, run\n"
-            "except ImportError:\n    from luxel.view.cli import add_parser, run\n"
-            "import argparse\n"
-            "top = argparse.ArgumentParser(); sub = top.add_subparsers(dest='command')\n"
-            "common = argparse.ArgumentParser(add_help=False)\n"
-            "common.add_argument('--threads', type=int)\n"
-            "add_parser(sub, common)\n"
-            "sys.exit(run(top.parse_args(sys.argv[1:])))\n")
-    p = subprocess.Popen([sys.executable, "-c", code, "view", str(store_path), "--no-browser",
-                          "--port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
+    p = subprocess.Popen([sys.executable, "-m", "luxel.cli", "view", str(store_path),
+                          "--no-browser", "--port", str(port), "--threads", "1"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = p.stdout.readline()
         assert f"http://127.0.0.1:{port}/" in line

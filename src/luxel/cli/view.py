@@ -24,31 +24,18 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Serve until Ctrl-C; exit status 0."""
-    from ..config import threads
+    """Serve until Ctrl-C; exit status 0. (``--threads`` is applied by the CLI's main.)"""
     from ..view import serve
-    from ._util import is_store
+    from ._util import UsageError, is_store
 
+    if not 0 <= args.port <= 65535:
+        raise UsageError(f"--port must be in 0..65535, got {args.port}")
     data = args.store
     if not is_store(data):
         from ..io import read
 
         data = read(data)
-    if not 0 <= args.port <= 65535:
-        from ._util import UsageError
-
-        raise UsageError(f"--port must be in 0..65535, got {args.port}")
     query = "&".join(f"{k}={v}" for k, v in (("mode", args.mode), ("render", args.render))
                      if v is not None and not (k == "render" and v == "auto"))
-    with threads(args.threads) if args.threads else _nothing():
-        serve(data, host=args.host, port=args.port, open_browser=not args.no_browser,
-              query=query)
+    serve(data, host=args.host, port=args.port, open_browser=not args.no_browser, query=query)
     return 0
-
-
-class _nothing:
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *exc: object) -> None:
-        return None

@@ -210,7 +210,9 @@ async function loadTextures(k, rep, gen) {
     if (gen !== generation) return;
     const rows = Number(headers.get('X-Luxel-Shape').split(',')[0]);
     gl.uploadLayer(L, meta.format === 'u8' ? new Uint8Array(buf) : new Uint16Array(buf), rows);
-    requestDraw();
+    // Show progress after layers 1, 2, 4, 8, ... and the last: a redraw per layer would cost
+    // as much as the uploads themselves for a million particles on a slow GPU.
+    if (((L + 1) & L) === 0 || L === lay.layers - 1) requestDraw();
   }
   status('');
 }
@@ -302,7 +304,7 @@ function bindControls() {
   const h = () => $('gl').clientHeight || $('gl').height;
   el.addEventListener('contextmenu', (e) => e.preventDefault());
   el.addEventListener('pointerdown', (e) => {
-    el.setPointerCapture(e.pointerId);
+    try { el.setPointerCapture(e.pointerId); } catch (err) { /* synthetic or finished pointer */ }
     pointers.set(e.pointerId, { x: e.clientX, y: e.clientY, button: e.button, shift: e.shiftKey });
     last = null;
   });
