@@ -226,7 +226,7 @@ def test_rejects_path_traversal(server, path):
 @pytest.mark.parametrize("path,code", [
     ("/api/frame/x/positions", 400), ("/api/frame/-1/positions", 400),
     ("/api/frame/99/positions", 404), ("/api/frame/0/nothing", 404),
-    ("/api/frame/0/values/no_such_attribute", 404), ("/api/frame/0/values/a%20b", 400),
+    ("/api/frame/0/values/no_such_attribute", 404), ("/api/frame/0/values/a%20b", 404), ("/api/frame/0/values/", 400),
     ("/api/frame/0/tex/nope/meta", 404), ("/api/frame/0/tex/raw/nothing", 404),
     ("/api/frame/0/tex/raw/coef", 404), ("/api/frame/0/tex/raw/layer/0", 400),
     ("/api/frame/0/tex/raw/layer/0?tx=0&ty=1", 400), ("/api/frame/0/tex/raw/layer/0?tx=a&ty=1", 400),

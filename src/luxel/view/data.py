@@ -220,6 +220,8 @@ class Source:
         """A short token that changes when frame ``k``'s data (or any frame's) is re-written."""
         parts: list[Any] = [self.name, self.n_frames]
         if self.store is not None:
+            # A store re-created under the same path must not be served from browser caches.
+            parts.append(self.store.attrs.get("created"))
             ks = range(self.n_frames) if k is None else [k]
             for j in ks:
                 st = self.store.plt_status(j)

@@ -156,7 +156,8 @@ def make_app(source: Source, *, loopback_only: bool = True):
         k = source.check_frame(_frame_index(request))
         name = request.path_params["name"]
         if name.startswith("values/"):
-            if not _NAME.match(name[7:]):
+            # Attribute names are only looked up in the frame's dict, never used as paths.
+            if not 0 < len(name) - 7 <= 256 or "\x00" in name:
                 raise ViewError(f"bad attribute name {name[7:]!r}", 400)
         elif name not in ("positions", "radii"):
             raise ViewError(f"no array {name!r}", 404)
