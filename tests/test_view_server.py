@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import http.client
 import json
-import os
 import struct
 import subprocess
 import sys
@@ -121,7 +120,7 @@ def test_textures_decode_to_the_representation(server, store_path, rep):
     want = st.plts(0)[0] if rep == "raw" else load_rep(st, 0, rep).decode()
     _, _, meta = get(server, f"/api/frame/0/tex/{rep}/meta")
     meta = json.loads(meta)
-    res, p, tx, ty = meta["res"], meta["res"] + 2, 7, 5
+    p, tx, ty = meta["res"] + 2, 7, 5
     tiles = []
     dt = np.uint8 if meta["format"] == "u8" else "<f2"
     for layer in range(-(-meta["tiles"] // (tx * ty))):
