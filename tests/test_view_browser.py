@@ -124,7 +124,7 @@ def test_page_loads_store_and_draws(page, store_path):
     assert page.errors == []
 
 
-@pytest.mark.parametrize("rep", ["raw", "cull", "vq4", "pca8"])
+@pytest.mark.parametrize("rep", ["raw", "cull", "vq4", "pca8", "pca5-f16"])
 def test_webgl_plt_matches_cpu_renderer(page, store_path, rep):
     """Tolerance: silhouettes agree to <0.5% of pixels; over the foreground the mean
     difference is < 0.6 of an 8-bit sRGB level and 99% of pixels are within 2 levels
@@ -141,6 +141,7 @@ def test_webgl_plt_equal_area_matches_cpu_renderer(browser, tmp_path_factory):
     path = build_store(tmp_path_factory.getbasetemp(), "equal-area")
     st = luxel.open(path)
     assert st.plt_status(0)["params"]["parametrization"] == "equal-area"
+    assert st.plt_status(0)["dtype"] == "float16"  # an R16F atlas
     with ViewServer(st) as srv:
         pg = browser.new_page()
         pg.goto(srv.url + f"?render=client&size={W}x{H}")

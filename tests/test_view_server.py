@@ -30,7 +30,8 @@ from luxel.view.data import BLACK_TILE, pad_tiles, pad_tiles_to_layer  # noqa: E
 
 def build_store(base: Path, parametrization: str = "latlong") -> Path:
     """A small 2-frame store (frame 1: the same block with radii 0.8), AO textures, with
-    cull/pca8/vq4 (lat-long), or a 1-frame raw-only store (equal-area). Built once per
+    cull/pca8/pca5-f16/vq4 (lat-long, uint8), or a 1-frame raw-only store (equal-area,
+    float16). Built once per
     pytest session (other view test modules reuse it through the same path)."""
     from luxel.bake import AmbientOcclusion, bake_to_store
     from luxel.compress import compress_store
@@ -45,10 +46,14 @@ def build_store(base: Path, parametrization: str = "latlong") -> Path:
         frames.append(Frame(f0.positions, f0.radii * 0.8, types=f0.types,
                             type_names=f0.type_names, attributes=f0.attributes))
     st = ls.create(path, Scene(frames), overwrite=True)
+    # The equal-area store also has float16 texels (R16F atlas), the other a uint8 bake.
     bake_to_store(st, AmbientOcclusion(), 16, 8, 0, progress=False, chunk_size=256,
-                  parametrization=parametrization)
+                  parametrization=parametrization,
+                  dtype="uint8" if parametrization == "latlong" else "float16")
     if parametrization == "latlong":
         compress_store(st, pca=8, vq=4, progress=False)
+        # K = 5 with float16 coefficients: rows padded to 8, the shader's other branch.
+        compress_store(st, pca=5, pca_coefficients="float16", cull=False, progress=False)
     (path / ".complete").touch()
     return path
 
@@ -92,7 +97,7 @@ def test_info_describes_store(server, store_path):
     st = luxel.open(store_path)
     assert status == 200
     assert d["n_frames"] == 2 and [f["n"] for f in d["frames"]] == [st.frame_n(0)] * 2
-    assert d["frames"][0]["reps"] == ["raw", "cull", "pca8", "vq4"]
+    assert d["frames"][0]["reps"] == ["raw", "cull", "pca5-f16", "pca8", "vq4"]
     assert d["frames"][0]["res"] == 16 and d["frames"][0]["parametrization"] == "latlong"
     assert "crack_distance" in d["attributes"]
 
@@ -111,7 +116,7 @@ def test_arrays_are_the_store_arrays(server, store_path):
     assert lo == pytest.approx(float(v.min())) and hi == pytest.approx(float(v.max()))
 
 
-@pytest.mark.parametrize("rep", ["raw", "cull", "vq4", "pca8"])
+@pytest.mark.parametrize("rep", ["raw", "cull", "vq4", "pca8", "pca5-f16"])
 def test_textures_decode_to_the_representation(server, store_path, rep):
     """Atlas layers + tile indices (+ coefficients) reproduce what the store decodes."""
     from luxel.compress.store import load_rep
@@ -137,9 +142,14 @@ def test_textures_decode_to_the_representation(server, store_path, rep):
     tile = np.frombuffer(tb, "<u4")
     if meta["kind"] == "pca":
         _, _, cb = get(server, f"/api/frame/0/tex/{rep}/coef")
-        q = np.frombuffer(cb, np.uint8).reshape(len(tile), meta["stride"])[:, :meta["k"]]
-        lo, hi = np.array(meta["lo"]), np.array(meta["hi"])
-        c = lo + q / 255.0 * (hi - lo)
+        if meta["coef_format"] == "u8":
+            q = np.frombuffer(cb, np.uint8).reshape(len(tile), meta["stride"])[:, :meta["k"]]
+            lo, hi = np.array(meta["lo"]), np.array(meta["hi"])
+            c = lo + q / 255.0 * (hi - lo)
+        else:
+            c = np.frombuffer(cb, "<f2").reshape(len(tile), meta["stride"]).astype(np.float64)
+            assert meta["stride"] == 8 and not c[:, meta["k"]:].any()
+            c = c[:, :meta["k"]]
         got = tiles[0] + np.einsum("nk,kij->nij", c, tiles[1:])
         got[tile == BLACK_TILE] = 0
         # float16 mean and basis: < 2e-3 in T.
