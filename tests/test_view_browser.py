@@ -392,3 +392,44 @@ def test_touch_pinch_zooms_and_drag_orbits(browser, server):
     assert not np.allclose(c2["eye"], c["eye"])
     assert float(np.linalg.norm(np.subtract(c2["eye"], c2["target"]))) == pytest.approx(d1, rel=1e-5)
     pg.close()
+
+
+def test_scene_by_type_in_phong(browser):
+    """A Scene (no textures) with two types: the page starts in Phong + shadows, colours by
+    type with the CPU renderer's palette and legend, and offers no PLT lighting."""
+    from luxel import examples
+
+    scene = examples.cube4_inserted(4)
+    cam = {"eye": [11.0, -14.0, 9.0], "target": [0.0, 0.0, 0.0], "up": [0, 0, 1], "fov": 30.0}
+    with ViewServer(scene) as srv:
+        pg = browser.new_page()
+        pg.goto(srv.url + f"?render=client&size={W}x{H}")
+        pg.evaluate("window.luxel.ready")
+        assert pg.evaluate("window.luxel.state.mode") == "phong-shadows"
+        assert pg.evaluate("document.querySelector('#mode option[value=plt]').disabled")
+        gl = shoot(pg, mode="phong", colorBy="type", camera=cam)
+        legend = pg.inner_text("#legend")
+        pg.close()
+    c = luxel.Camera(cam["eye"], cam["target"], cam["up"], cam["fov"], W, H)
+    img, hits = luxel.render(scene, c, "phong", colors="type", return_hits=True)
+    r = compare(gl, to_srgb8(img), hits >= 0)
+    assert r["mask_mismatch"] < 0.005 and r["mean"] < 0.2 and r["p99"] <= 1, r
+    assert "shell" in legend and "inserted" in legend
+
+
+def test_shift_drag_pans(page):
+    shoot(page, mode="phong", camera=CAM)
+    box = page.locator("#gl").bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.keyboard.down("Shift")
+    page.mouse.move(cx, cy)
+    page.mouse.down()
+    page.mouse.move(cx + 30, cy + 10, steps=3)
+    page.mouse.up()
+    page.keyboard.up("Shift")
+    c = page.evaluate("window.luxel.state.camera")
+    # Pan moves eye and target together: the view direction is unchanged.
+    assert not np.allclose(c["target"], CAM["target"])
+    np.testing.assert_allclose(np.subtract(c["eye"], c["target"]),
+                               np.subtract(CAM["eye"], CAM["target"]), rtol=1e-4, atol=1e-4)
+    shoot(page, mode="plt", camera=CAM)

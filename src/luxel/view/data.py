@@ -148,7 +148,7 @@ class Source:
     Parameters
     ----------
     data : path to a store, a :class:`luxel.store.Store`, or a :class:`luxel.Scene`/Frame
-    cache : frames (and texture sets) kept decoded in memory
+    cache : frames kept decoded in memory (texture sets: two)
     """
 
     def __init__(self, data: Any, cache: int = 4) -> None:
@@ -166,8 +166,10 @@ class Source:
             self.scene = self.store.scene
             self.name = Path(self.store.path).name
         self._lock = threading.Lock()
-        self._cache: OrderedDict[tuple, Any] = OrderedDict()
-        self._size = max(1, int(cache))
+        # Frames and texture sets in separate LRUs: one raw texture set of 1M particles is
+        # 256 MB, so at most two are kept (the current one and the one being switched to).
+        self._caches: dict[str, tuple[OrderedDict[tuple, Any], int]] = {
+            "frame": (OrderedDict(), max(1, int(cache))), "tex": (OrderedDict(), 2)}
 
     # -- frames ---------------------------------------------------------------------------
     @property
@@ -182,16 +184,17 @@ class Source:
         return k
 
     def _cached(self, key: tuple, make):
+        cache, size = self._caches[key[0]]
         with self._lock:
-            if key in self._cache:
-                self._cache.move_to_end(key)
-                return self._cache[key]
+            if key in cache:
+                cache.move_to_end(key)
+                return cache[key]
         value = make()
         with self._lock:
-            self._cache[key] = value
-            self._cache.move_to_end(key)
-            while len(self._cache) > self._size:
-                self._cache.popitem(last=False)
+            cache[key] = value
+            cache.move_to_end(key)
+            while len(cache) > size:
+                cache.popitem(last=False)
         return value
 
     def frame(self, k: int) -> Frame:
