@@ -16,6 +16,7 @@ export class RemoteRenderer {
     this.last = null;        // header of the last frame shown
     this.onframe = null;
     this.onerror = null;
+    this.onclose = null;
     this.id = 0;
     this.connect();
   }
@@ -26,7 +27,7 @@ export class RemoteRenderer {
       ws.binaryType = 'arraybuffer';
       ws.onopen = () => { this.ws = ws; resolve(); this.flush(); };
       ws.onerror = () => reject(new Error('the server-side renderer is unreachable'));
-      ws.onclose = () => { this.ws = null; this.inFlight = 0; };
+      ws.onclose = () => { this.ws = null; this.inFlight = 0; if (this.onclose) this.onclose(); };
       ws.onmessage = (ev) => this.receive(ev.data);
     });
     return this.ready;

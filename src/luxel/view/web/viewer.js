@@ -165,11 +165,16 @@ function requestDraw() {
   requestAnimationFrame(() => { drawScheduled = false; drawNow(); saveHash(); });
 }
 
+// Server frames are at most REMOTE_EDGE pixels on the long side (the page stretches them):
+// a full-screen 4K canvas would cost the CPU renderer 8x a 1024x1024 frame.
+const REMOTE_EDGE = 2048;
 function remoteView() {
   const c = S.camera, spec = colorSpec();
   const canvas = $('gl');
+  const f = Math.min(1, REMOTE_EDGE / Math.max(canvas.width, canvas.height));
   return { frame: S.frame, mode: S.mode, rep: S.rep, eye: c.eye, target: c.target, up: c.up,
-    fov: c.fov, width: canvas.width, height: canvas.height,
+    fov: c.fov, width: Math.max(16, Math.round(canvas.width * f)),
+    height: Math.max(16, Math.round(canvas.height * f)),
     color_by: spec.by, cmap: S.cmap, format: params.get('format') || 'jpeg' };
 }
 function requestRemote() { remote.request(remoteView()); }
@@ -288,6 +293,7 @@ function setRender(which) {
     remote = new RemoteRenderer($('remote'), u.href);
     remote.onframe = (h) => { tick(); $('backend').textContent = `server: render ${h.render_ms} ms, encode ${h.encode_ms} ms`; };
     remote.onerror = (e) => status(e, true);
+    remote.onclose = () => status('the server-side renderer disconnected (is luxel view still running?)', true);
   }
   if (which === 'client') $('backend').textContent = `WebGL2: ${gl.rendererName}${gl.software ? ' (software)' : ''}`;
   // Textures are loaded for the WebGL back end only; switching to it loads them.
