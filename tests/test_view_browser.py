@@ -433,3 +433,61 @@ def test_shift_drag_pans(page):
     np.testing.assert_allclose(np.subtract(c["eye"], c["target"]),
                                np.subtract(CAM["eye"], CAM["target"]), rtol=1e-4, atol=1e-4)
     shoot(page, mode="plt", camera=CAM)
+
+
+def _analytic_T(n: np.ndarray) -> np.ndarray:
+    """A texture value that is a linear, asymmetric function of the direction (no symmetry
+    hides a flipped row order or azimuth): wrong conventions show at once."""
+    return 0.5 + 0.3 * n[..., 0] + 0.15 * n[..., 1] - 0.04 * n[..., 2]
+
+
+@pytest.mark.parametrize("parametrization", ["latlong", "equal-area"])
+def test_webgl_plt_against_analytic_texture(browser, tmp_path, parametrization):
+    """An oracle independent of the CPU renderer: one sphere whose texture holds T(n) at its
+    texel centres (DESIGN.md: row 0 at the north pole, phi = atan2(y, x) from +x towards
+    +y); every foreground pixel must show colour x T(n) for the normal a NumPy ray cast
+    finds there, up to bilinear interpolation of a linear function (< 0.2 %)."""
+    import luxel.store as ls
+    from luxel import Frame, Scene
+
+    res = 16
+    i = (np.arange(res) + 0.5) / res
+    if parametrization == "latlong":
+        z = np.cos(np.pi * i)
+    else:
+        z = 1.0 - 2.0 * i
+    phi = 2 * np.pi * (np.arange(res) + 0.5) / res
+    s = np.sqrt(1 - z ** 2)
+    n = np.stack([s[:, None] * np.cos(phi)[None], s[:, None] * np.sin(phi)[None],
+                  np.repeat(z[:, None], res, 1)], axis=-1)
+    tex = _analytic_T(n).astype(np.float32)[None]
+    st = ls.create(tmp_path / "one.zarr", Scene(Frame(np.zeros((1, 3)), 2.0)))
+    w = st.begin_bake(0, {"model": "analytic", "parametrization": parametrization}, n=1,
+                      res=res, dtype="float16")
+    w.write_chunk(0, tex)
+    w.finish()
+    cam = {"eye": [6.0, -8.0, 5.0], "target": [0.0, 0.0, 0.0], "up": [0, 0, 1], "fov": 30.0}
+    with ViewServer(tmp_path / "one.zarr") as srv:
+        pg = browser.new_page()
+        pg.goto(srv.url + f"?render=client&size={W}x{H}")
+        pg.evaluate("window.luxel.ready")
+        gl = shoot(pg, mode="plt", rep="raw", camera=cam).astype(float)
+        pg.close()
+    c = luxel.Camera(cam["eye"], cam["target"], cam["up"], cam["fov"], W, H)
+    o, d = c.rays()
+    b = (o * d).sum(-1)
+    disc = b ** 2 - ((o ** 2).sum(-1) - 4.0)
+    t = -b - np.sqrt(np.maximum(disc, 0))
+    normal = (o + t[..., None] * d) / 2.0
+    # Away from the silhouette (a pixel may go either way) and from the polar caps above
+    # the first and below the last row of texel centres, where the lookup clamps (equal-area
+    # rows are wide there: the cap reaches theta = 20 degrees at 16 rows).
+    zc = np.abs(z[0])
+    fg = (disc > 0.05) & (np.abs(normal[..., 2]) < zc)
+    from luxel.render.colors import DEFAULT_SRGB, linear_to_srgb, srgb_to_linear
+
+    want = linear_to_srgb(srgb_to_linear(DEFAULT_SRGB)[None, None] *
+                          _analytic_T(normal)[..., None]) * 255
+    err = np.abs(gl - want).max(axis=2)[fg]
+    assert fg.mean() > 0.1
+    assert err.mean() < 1.0 and np.percentile(err, 99) < 3, (err.mean(), np.percentile(err, 99))
