@@ -491,3 +491,31 @@ def test_webgl_plt_against_analytic_texture(browser, tmp_path, parametrization):
     err = np.abs(gl - want).max(axis=2)[fg]
     assert fg.mean() > 0.1
     assert err.mean() < 1.0 and np.percentile(err, 99) < 3, (err.mean(), np.percentile(err, 99))
+
+
+def test_notebook_widget_front_end_embeds_viewer(browser, store_path):
+    """luxel.show's anywidget front end, run in the browser with a stand-in model: it makes
+    an iframe onto the viewer's URL, which loads and draws."""
+    pytest.importorskip("anywidget")
+    from luxel.view.widget import show, shutdown
+
+    w = show(store_path, height=300, mode="phong", render="client", size=f"{W}x{H}")
+    try:
+        pg = browser.new_page()
+        pg.goto(w.url.split("?")[0] + "web/shaders/common.glsl")  # any page of the same origin
+        pg.evaluate("""async ([esm, url, height]) => {
+          const mod = await import(URL.createObjectURL(new Blob([esm], {type: 'text/javascript'})));
+          const model = { get: (k) => ({url, height})[k], on: () => {} };
+          document.body.textContent = '';
+          mod.default.render({ model, el: document.body });
+        }""", [w._esm, w.url, w.height])
+        frame = pg.frame_locator("iframe")
+        assert pg.locator("iframe").get_attribute("src") == w.url
+        assert pg.evaluate("document.querySelector('iframe').style.height") == "300px"
+        frame.locator("#count").wait_for()
+        pg.wait_for_function("document.querySelector('iframe').contentWindow.luxel !== undefined")
+        pg.evaluate("document.querySelector('iframe').contentWindow.luxel.ready")
+        assert pg.evaluate("document.querySelector('iframe').contentWindow.luxel.state.mode") == "phong"
+        pg.close()
+    finally:
+        shutdown()
