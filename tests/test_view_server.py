@@ -280,7 +280,8 @@ def test_server_side_rendering_matches_cpu_renderer(server, store_path):
     cam = luxel.Camera((40, -52, 36), (0, 0, -1), (0, 0, 1), 30, 96, 64)
     req = {"eye": cam.eye, "target": cam.target, "width": 96, "height": 64, "mode": "plt",
            "rep": "vq4", "format": "png", "color_by": "crack_distance", "cmap": "magma", "id": 5}
-    bad = [json.dumps({**req, "mode": "nope"}), "not json", json.dumps({**req, "width": 9}),
+    bad = [json.dumps({**req, "mode": "nope"}), "not json", b"\x00binary", "[1, 2]",
+           json.dumps({**req, "width": 9}), json.dumps({**req, "fov": "wide"}),
            json.dumps({**req, "eye": [0, 0]}), json.dumps({**req, "frame": 7})]
     replies = _ws_roundtrip(server.port, [json.dumps(req)] + bad)
     header, data = replies[0]

@@ -128,12 +128,15 @@ class RemoteRenderer:
 
     def render(self, req: dict) -> tuple[dict, bytes]:
         """(header, image bytes) for one request; errors become ``header["error"]``."""
-        header: dict[str, Any] = {"id": req.get("id")}
+        header: dict[str, Any] = {"id": req.get("id") if isinstance(req, dict) else None}
         try:
             header.update(self._render(req))
             return header, header.pop("_bytes")
         except (ViewError, LuxelError) as exc:
             header["error"] = str(exc)
+            return header, b""
+        except Exception as exc:  # noqa: BLE001 - a bug must not silently end the stream
+            header["error"] = f"server error: {type(exc).__name__}: {exc}"
             return header, b""
 
     def _render(self, req: dict) -> dict:

@@ -224,7 +224,10 @@ def make_app(source: Source, *, loopback_only: bool = True):
                 req, latest[0] = latest[0], None
                 if req is None:
                     continue
-                header, data = await run(remote.render, req)
+                try:
+                    header, data = await run(remote.render, req)
+                except Exception as exc:  # noqa: BLE001 - keep serving this connection
+                    header, data = {"error": f"server error: {type(exc).__name__}"}, b""
                 try:
                     await ws.send_bytes(pack(header, data))
                 except (RuntimeError, WebSocketDisconnect):
@@ -233,11 +236,13 @@ def make_app(source: Source, *, loopback_only: bool = True):
         task = asyncio.create_task(worker())
         try:
             while True:
-                msg = await ws.receive_text()
+                msg = await ws.receive()
+                if msg["type"] == "websocket.disconnect":
+                    break
                 try:
-                    req = json.loads(msg)
+                    req = json.loads(msg.get("text") or "")
                 except ValueError:
-                    await ws.send_bytes(pack({"error": "request is not JSON"}, b""))
+                    await ws.send_bytes(pack({"error": "a request is a JSON text message"}, b""))
                     continue
                 latest[0] = req  # a newer view replaces one not yet started
                 wake.set()
