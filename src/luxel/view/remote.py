@@ -27,12 +27,15 @@ import math
 import struct
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import LuxelError
 from .data import Source, ViewError
+
+if TYPE_CHECKING:
+    from ..render import Camera
 
 MODES = ("plt", "phong", "phong-shadows")
 MAX_EDGE = 4096
@@ -58,7 +61,7 @@ def _int(req: dict, key: str, default: int, lo: int, hi: int) -> int:
     return int(v)
 
 
-def camera_from_request(req: dict):
+def camera_from_request(req: dict) -> "Camera":
     """The :class:`luxel.Camera` of a request (ViewError 400 if malformed)."""
     from ..render import Camera
 

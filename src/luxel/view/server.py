@@ -38,13 +38,18 @@ import socket
 import threading
 import webbrowser
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import LuxelError
 from .data import COLORMAPS, MAX_LAYER_EDGE, Source, ViewError, colormap_lut
 from .remote import RemoteRenderer, pack
+
+if TYPE_CHECKING:
+    from starlette.applications import Starlette
+    from starlette.requests import Request
+    from starlette.responses import Response
 
 WEB = Path(__file__).resolve().parent / "web"
 LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
@@ -59,8 +64,9 @@ def _etag(*parts: Any) -> str:
     return '"' + hashlib.sha1(json.dumps(parts, default=str).encode()).hexdigest()[:20] + '"'
 
 
-def binary_response(request, data: bytes, etag: str, media_type: str = "application/octet-stream",
-                    headers: dict[str, str] | None = None):
+def binary_response(request: "Request", data: bytes, etag: str,
+                    media_type: str = "application/octet-stream",
+                    headers: dict[str, str] | None = None) -> "Response":
     """A cacheable response: 304 on a matching If-None-Match, 206/416 for a single Range."""
     from starlette.responses import Response
 
@@ -87,34 +93,33 @@ def binary_response(request, data: bytes, etag: str, media_type: str = "applicat
     return Response(data, media_type=media_type, headers=h)
 
 
-def _frame_index(request) -> int:
+def _frame_index(request: "Request") -> int:
     s = request.path_params["k"]
     if not s.isdigit() or len(s) > 9:
         raise ViewError(f"frame must be a non-negative integer, got {s!r}", 400)
     return int(s)
 
 
-def _name(request, key: str) -> str:
+def _name(request: "Request", key: str) -> str:
     s = request.path_params[key]
     if not _NAME.match(s):
         raise ViewError(f"bad {key} {s!r}", 400)
     return s
 
 
-def _query_int(request, key: str, lo: int, hi: int) -> int:
+def _query_int(request: "Request", key: str, lo: int, hi: int) -> int:
     s = request.query_params.get(key)
     if s is None or not s.isdigit() or not lo <= int(s) <= hi:
         raise ViewError(f"query parameter {key} must be an integer in [{lo}, {hi}], got {s!r}", 400)
     return int(s)
 
 
-def make_app(source: Source, *, loopback_only: bool = True):
+def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
     """The Starlette application serving ``source`` (a :class:`Source`)."""
     from starlette.applications import Starlette
     from starlette.middleware import Middleware
     from starlette.middleware.trustedhost import TrustedHostMiddleware
-    from starlette.requests import Request
-    from starlette.responses import JSONResponse, Response
+    from starlette.responses import JSONResponse
     from starlette.routing import Route, WebSocketRoute
     from starlette.websockets import WebSocket, WebSocketDisconnect
 
