@@ -76,6 +76,10 @@ def page(browser, server):
     pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     pg.goto(server.url + f"?render=client&size={W}x{H}")
     pg.evaluate("window.luxel.ready")
+    err = pg.evaluate("window.luxel.info()")["glError"]
+    if err and "WebGL2 is not available" in err:
+        # This Chromium has no WebGL2 at all (a shader error is not skipped: it fails).
+        pytest.skip(f"browser tests skipped: {err} in {CHROMIUM} with {' '.join(FLAGS[-3:])}")
     pg.errors = errors
     yield pg
     pg.close()
