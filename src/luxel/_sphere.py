@@ -14,6 +14,9 @@ import numpy as np
 from .config import njit
 
 INF = math.inf
+#: A point whose squared distance from a centre is within ON_SURFACE * r^2 of r^2 lies on
+#: the sphere (float64 rounding of points computed on a coincident sphere is ~1e-16 r^2).
+ON_SURFACE = 1e-9
 
 
 @njit
@@ -23,7 +26,8 @@ def ray_sphere(cx: float, cy: float, cz: float, r: float,
     """Smallest t >= 0 where the ray o + t d (d unit length) meets the sphere, or inf.
 
     From outside the sphere that is the entry point; from inside it is the exit point
-    (a ray that starts inside an overlapping neighbour is blocked by it). Uses the
+    (a ray that starts inside an overlapping neighbour is blocked by it). A ray starting on
+    the surface (within ``ON_SURFACE`` r^2) counts as outside: it misses when it leaves. Uses the
     numerically stable form of Hearn & Baker / Ray Tracing Gems ch. 7: the discriminant is
     computed from the perpendicular distance, and the near root as c / (-b + sqrt(disc)).
     """
@@ -42,12 +46,14 @@ def ray_sphere(cx: float, cy: float, cz: float, r: float,
         return INF
     sq = math.sqrt(disc)
     c = ocx * ocx + ocy * ocy + ocz * ocz - r * r
-    if c > 0.0:
-        # Outside: both roots have the sign of -b.
+    if c > -ON_SURFACE * (r * r):
+        # Outside, or on the surface to rounding: both roots have the sign of -b, so a ray
+        # leaving the surface misses. (A ray from a point of a coincident sphere, which
+        # lies on this one's surface, must not be blocked by it at random by rounding.)
         if b >= 0.0:
             return INF
-        return c / (-b + sq)
-    # Inside (or on the surface): the far root.
+        return max(c, 0.0) / (-b + sq)
+    # Inside: the far root.
     t1 = -b + sq
     return t1 if t1 >= 0.0 else INF
 

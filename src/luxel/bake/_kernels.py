@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from .._rng import hash_key, uniform
-from .._sphere import onb, ray_sphere, row_z_bounds
+from .._sphere import ON_SURFACE, onb, ray_sphere, row_z_bounds
 from ..accel import any_hit, closest_hit
 from ..config import njit, pjit
 from ._sampling import sobol4_scrambled
@@ -53,7 +53,8 @@ def _nb_blocked(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz, tmax):
         c = ax * ax + ay * ay + az * az - nr[k] * nr[k]
         disc = b * b - c
         t0 = b - math.sqrt(max(disc, 0.0))
-        cnt += (disc >= 0.0) & ((c <= 0.0) | ((b > 0.0) & (t0 < tmax)))
+        # Inside (beyond the surface tolerance of ray_sphere), or ahead within tmax.
+        cnt += (disc >= 0.0) & ((c <= -ON_SURFACE * nr[k] * nr[k]) | ((b > 0.0) & (t0 < tmax)))
     return cnt > 0
 
 
@@ -72,10 +73,11 @@ def _nb_nearest(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz):
         b = ax * dx + ay * dy + az * dz
         c = ax * ax + ay * ay + az * az - nr[k] * nr[k]
         disc = b * b - c
-        if disc < 0.0 or (c > 0.0 and b <= 0.0):
+        inside = c <= -ON_SURFACE * nr[k] * nr[k]
+        if disc < 0.0 or (not inside and b <= 0.0):
             continue
         sq = math.sqrt(disc)
-        t = b + sq if c <= 0.0 else b - sq
+        t = b + sq if inside else max(b - sq, 0.0)
         if t < best:
             best = t
             bk = k
