@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+import luxel
 from luxel.cli import main
 
 
@@ -89,14 +90,20 @@ def test_verbose_shows_traceback(tmp_path, capsys):
 
 def test_console_script_demo(tmp_path):
     exe = [sys.executable, "-m", "luxel.cli"]
-    r = subprocess.run(exe + ["demo", "-o", str(tmp_path / "demo"), "--threads", "2"],
-                       capture_output=True, text=True, timeout=600)
+    r = subprocess.run(exe + ["demo", "-o", str(tmp_path / "demo"), "--threads", "2",
+                              "--no-view", "-q"],
+                       capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr
     pngs = sorted((tmp_path / "demo").glob("*.png"))
-    assert len(pngs) == 3
+    assert len(pngs) == 6
     assert all(str(p.resolve()) in r.stdout for p in pngs)
     im = np.asarray(Image.open(pngs[0]))
     assert im.shape == (768, 1024, 3)
+    st = luxel.open(tmp_path / "demo" / "cracked_block.zarr")
+    assert st.plt_status(0)["complete"] and {"pca8", "vq4"} <= set(st.reps(0))
+    # The PLT image is lit by the bake: brighter faces, darker crack, nothing black outside.
+    plt = np.asarray(Image.open(tmp_path / "demo" / "cracked_block_plt_raw.png")).astype(float)
+    assert plt.std() > 10
 
 
 def test_commands_are_modules_with_add_parser_and_run():

@@ -14,11 +14,18 @@ Baking (precomputed luminance textures)
     :class:`AmbientOcclusion`, :class:`DiffuseInterreflection`, :class:`Sun` — shading models
 Store
     :func:`open` — a Zarr v3 store holding the scene, PLTs and compressed representations
+Compression
+    :mod:`luxel.compress` — ``cull``, ``vq``, ``pca``; ``compress_store`` (``luxel compress``)
 Rendering
     :class:`Camera` — pinhole camera (``Camera.fit`` frames a scene, ``orbit`` for paths)
-    :func:`render` — CPU ray caster, shading ``phong`` / ``phong-shadows``
+    :func:`render` — CPU renderer, shading ``phong`` / ``phong-shadows`` / ``plt`` (baked
+    textures, raw / VQ / PCA) / ``reference-ao`` / ``reference-di`` (per-pixel Monte Carlo)
     :class:`Phong` — shading parameters
     :func:`write_png`, :func:`write_npy` — image output (8-bit sRGB / linear float32)
+    :func:`luxel.render.diff` — RMSE, PSNR, SSIM of two images over their foreground
+Viewer
+    :func:`luxel.view.serve` (``luxel view``) — the WebGL2 viewer in the browser
+    :func:`show` — the same viewer in a Jupyter notebook
 Configuration
     :func:`luxel.config.threads` — thread count for the parallel kernels
 Errors
@@ -35,7 +42,7 @@ from .scene import Frame, Scene, examples
 __version__ = "0.1.0"
 
 __all__ = ["AmbientOcclusion", "Camera", "DiffuseInterreflection", "Frame", "Phong", "Scene",
-           "Sun", "bake", "errors", "examples", "open", "read", "render", "write_npy",
+           "Sun", "bake", "errors", "examples", "open", "read", "render", "show", "write_npy",
            "write_png", "__version__"]
 
 
@@ -58,3 +65,11 @@ def read(path, format=None, **options):  # noqa: A002 - mirrors luxel.io.read
     from .io import read as _read
 
     return _read(path, format=format, **options)
+
+
+def show(data, height=600, **options):
+    """Embed the viewer for a store (path or Store) or a Scene in a Jupyter notebook
+    (see :func:`luxel.view.show`; needs ``luxel[notebook]``)."""
+    from .view import show as _show
+
+    return _show(data, height=height, **options)

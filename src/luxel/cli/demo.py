@@ -1,4 +1,9 @@
-"""``luxel demo``: render the built-in cracked block with Phong and Phong + shadows."""
+"""``luxel demo``: the whole pipeline on the built-in cracked block.
+
+Phong and Phong + shadows images, then a diffuse-interreflection bake into a store, its
+compression (PCA 8, VQ 4:1), a PLT image, and the viewer in the browser (until Ctrl-C;
+``--no-view`` stops before it). Rerunning resumes: a finished bake is not redone.
+"""
 
 from __future__ import annotations
 
@@ -6,17 +11,30 @@ import argparse
 import time
 from pathlib import Path
 
+#: The demo's block for the bake: ~17,000 particles, a ~30 s diffuse bake on 2 cores.
+DEMO_BLOCK = (30, 30, 20)
+DEMO_SAMPLES = 16
+
 
 def add_parser(sub, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser("demo", parents=[common], help="render the built-in example",
+    p = sub.add_parser("demo", parents=[common], help="run the whole pipeline on the built-in example",
                        description="Render the built-in cracked block with Phong and Phong + "
-                                   "shadows and say where the images are.")
+                                   "shadows, bake its diffuse interreflection into a store, "
+                                   "compress it, render it with the textures and open the "
+                                   "viewer.")
     p.add_argument("-o", "--output", default="demo-output", help="output folder")
+    p.add_argument("--no-view", action="store_true",
+                   help="stop after the images (do not start the viewer)")
+    p.add_argument("--no-browser", action="store_true",
+                   help="start the viewer's server but do not open a browser")
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..bake import DiffuseInterreflection, bake_to_store
+    from ..compress import compress_store
     from ..render import Camera, render, write_png
     from ..scene import examples
+    from ..store import create, open as open_store
 
     out = Path(args.output)
     t0 = time.perf_counter()
@@ -29,8 +47,37 @@ def run(args: argparse.Namespace) -> int:
     img = render(scene, cam, "phong-shadows", colors="crack_distance", cmap="viridis",
                  color_range=(0, 30), supersample=2)
     written.append(write_png(out / "cracked_block_crack_distance.png", img))
-    dt = time.perf_counter() - t0
-    print(f"luxel demo: cracked block, {len(scene[0])} particles, rendered in {dt:.1f} s")
+    print(f"luxel demo: cracked block, {len(scene[0])} particles, rendered in "
+          f"{time.perf_counter() - t0:.1f} s")
     for p in written:
         print(f"  {p.resolve()}")
+
+    # The pipeline of the paper on a smaller block: bake, compress, render with textures.
+    small = examples.cracked_block(*DEMO_BLOCK, seed=0)
+    path = out / "cracked_block.zarr"
+    if not path.exists():
+        create(path, small)
+    t1 = time.perf_counter()
+    model = DiffuseInterreflection(bounces=3, albedo=0.8)
+    bake_to_store(path, model, samples=DEMO_SAMPLES, progress=not args.quiet)
+    st = open_store(path)
+    if not {"pca8", "vq4"} <= set(st.reps(0)):
+        compress_store(path, pca=8, vq=4, progress=not args.quiet)
+    st = open_store(path)
+    f = st.scene[0]
+    cam = Camera.fit(f, direction=(-1.0, 1.3, -0.9), width=1024, height=768)
+    pngs = []
+    for rep in ("raw", "vq4", "pca8"):
+        pngs.append(write_png(out / f"cracked_block_plt_{rep}.png",
+                              render(st, cam, "plt", plts=rep, supersample=2)))
+    print(f"luxel demo: {len(f)} particles baked (diffuse interreflection, 3 bounces, "
+          f"{DEMO_SAMPLES} samples per texel), compressed and rendered in "
+          f"{time.perf_counter() - t1:.1f} s; store {path.resolve()}")
+    for p in pngs:
+        print(f"  {p.resolve()}")
+    if args.no_view:
+        return 0
+    from ..view import serve
+
+    serve(st, open_browser=not args.no_browser)
     return 0
