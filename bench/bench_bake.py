@@ -43,12 +43,14 @@ def subset_textures(acc, nb, model, idx, samples, seed, sampler="sobol"):
                                       "latlong", sampler, nb)[0] for p in idx])
 
 
-def quality(acc, nb, model, idx, samples):
+def quality(acc, nb, model, idx, samples, seeds=(1, 2, 3)):
+    """(RMSE of ours, RMSE of the 49-iid bar), each the mean over ``seeds``: a bar estimated
+    from one draw on a few hundred particles moves by ~10% with the draw (docs/bake.md)."""
     ref = subset_textures(acc, nb, model, idx, 1024, 7777)
-    ours = subset_textures(acc, nb, model, idx, samples, 1)
-    bar = subset_textures(acc, nb, model, idx, 49, 1, "random")
     rmse = lambda t: float(np.sqrt(np.mean((t - ref) ** 2)))  # noqa: E731
-    return rmse(ours), rmse(bar)
+    ours = [rmse(subset_textures(acc, nb, model, idx, samples, s)) for s in seeds]
+    bar = [rmse(subset_textures(acc, nb, model, idx, 49, s, "random")) for s in seeds]
+    return float(np.mean(ours)), float(np.mean(bar))
 
 
 def chunk_rate(acc, nb, model, n, samples, nchunks, nthreads, chunk=4096):
@@ -68,7 +70,7 @@ def chunk_rate(acc, nb, model, n, samples, nchunks, nthreads, chunk=4096):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--chunks", type=int, default=12)
-    ap.add_argument("--subset", type=int, default=150)
+    ap.add_argument("--subset", type=int, default=300)
     ap.add_argument("--full-ao", action="store_true")
     ap.add_argument("--quality-only", action="store_true", help="skip the speed measurements")
     args = ap.parse_args()
