@@ -5,9 +5,11 @@ Usage::
     .venv/bin/python bench/bench_render.py [--frames 100] [--quick]
 
 For each scene: a ``--frames``-frame orbit around the fitted view at 1024x1024, shading
-``phong`` and ``phong-shadows``, on 1 thread and on all threads, with the default
+``phong`` and ``phong-shadows``, on 1 thread and on all threads, ray cast through the default
 acceleration structure (grid). Baseline in the same run: the same orbit traced through
-the BVH (all threads); the table gives frames per second and the grid/BVH speed ratio.
+the BVH (all threads); the table gives frames per second and the grid/BVH speed ratio, and
+the frame rate with splatted visibility (the renderer's default since session 2; shadow rays
+still use the grid).
 Frames per second are frames / total wall time of the orbit (every frame counted).
 """
 
@@ -28,12 +30,13 @@ from luxel.config import max_threads  # noqa: E402
 from luxel.scene import examples  # noqa: E402
 
 
-def orbit_fps(frame, cams, shading, acc, threads) -> float:
+def orbit_fps(frame, cams, shading, acc, threads, visibility="raycast") -> float:
     out = np.empty((cams[0].height, cams[0].width, 3), np.float32)
-    luxel.render(frame, cams[0], shading, accel=acc, threads=threads, out=out)  # warm
+    kw = dict(accel=acc, threads=threads, out=out, visibility=visibility)
+    luxel.render(frame, cams[0], shading, **kw)  # warm
     t = time.perf_counter()
     for c in cams:
-        luxel.render(frame, c, shading, accel=acc, threads=threads, out=out)
+        luxel.render(frame, c, shading, **kw)
     return len(cams) / (time.perf_counter() - t)
 
 
@@ -60,11 +63,13 @@ def main() -> None:
             f1 = orbit_fps(f, cams, shading, grid, 1)
             fn = orbit_fps(f, cams, shading, grid, nt)
             fb = orbit_fps(f, cams, shading, bvh, nt)
+            fr = orbit_fps(f, cams, shading, grid, nt, "raster")
             rows.append([name, len(f), shading, f"{f1:.1f}", f"{fn:.1f}", f"{fn / f1:.2f}",
-                         f"{fb:.1f}", f"{fn / fb:.2f}"])
+                         f"{fb:.1f}", f"{fn / fb:.2f}", f"{fr:.1f}", f"{fr / fn:.2f}"])
             print(f"  {name} {shading} done", file=sys.stderr)
     print(table(["scene", "N", "shading", "fps 1T", f"fps {nt}T", "scaling",
-                 f"BVH fps {nt}T (baseline)", "grid/BVH"], rows))
+                 f"BVH fps {nt}T (baseline)", "grid/BVH", f"splatted fps {nt}T",
+                 "splatted/ray cast"], rows))
 
 
 if __name__ == "__main__":
