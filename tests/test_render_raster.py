@@ -115,3 +115,17 @@ def test_bad_visibility():
     f = examples.cube4()[0]
     with pytest.raises(luxel.errors.RenderError, match="visibility"):
         luxel.render(f, None, visibility="zbuffer")
+
+
+def test_returned_hits_are_not_reused_buffers():
+    # render() reuses per-thread scratch buffers; what it returns must stay as it was.
+    f = examples.cube4_inserted(2, seed=0)[0]
+    cam = luxel.Camera.fit(f, width=40, height=30)
+    img1, h1 = luxel.render(f, cam, "phong", return_hits=True)
+    keep = h1.copy()
+    luxel.render(f, cam.replace(eye=tuple(np.array(cam.eye) * 1.5)), "phong", return_hits=True)
+    assert np.array_equal(h1, keep)
+    # Cached colours are read-only and shared between calls with the same spec.
+    a = luxel.render(f, cam, "phong", colors=(0.2, 0.4, 0.6))
+    b = luxel.render(f, cam, "phong", colors=[0.2, 0.4, 0.6])
+    assert np.array_equal(a, b)

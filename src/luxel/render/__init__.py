@@ -22,6 +22,7 @@ in units of the sky radiance.
 from __future__ import annotations
 
 import math
+import threading
 import weakref
 from dataclasses import dataclass
 
@@ -29,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import accel as _accel
-from ..config import get_threads, njit
+from ..config import get_threads
 from ..config import threads as _threads
 from ..errors import RenderError
 from ..scene import Frame, Scene
@@ -38,7 +39,7 @@ from ._raycast import (SHADE_PHONG, SHADE_PHONG_SHADOWS, band_order, box_downsam
 from .camera import Camera
 from .colors import resolve_colors, srgb_to_linear
 from ._plt import plt_pca_kernel, plt_raw_kernel
-from ._raster import Bricks, build_bricks, raster_visibility
+from ._raster import Bricks, build_bricks, eye_inside, raster_visibility
 from .image import to_srgb8, write_npy, write_png
 from .plt import KIND_PCA, PLTSource, load_plts, plt_source, resolve_rep
 from .reference import REFERENCE_SHADINGS, reference_model, reference_T
@@ -101,18 +102,6 @@ class Phong:
         return l / np.linalg.norm(l)
 
 
-@njit
-def _inside(centers, radii, x, y, z):
-    """Index of the first sphere containing the point (x, y, z), or -1."""
-    for i in range(centers.shape[0]):
-        dx = centers[i, 0] - x
-        dy = centers[i, 1] - y
-        dz = centers[i, 2] - z
-        if dx * dx + dy * dy + dz * dz < radii[i] * radii[i]:
-            return i
-    return -1
-
-
 _ACCEL_CACHE: "weakref.WeakKeyDictionary[Frame, _accel.AccelType]" = weakref.WeakKeyDictionary()
 _BRICKS_CACHE: "weakref.WeakKeyDictionary[Frame, Bricks]" = weakref.WeakKeyDictionary()
 VISIBILITY = ("raster", "raycast")
@@ -125,6 +114,44 @@ def bricks_for(frame: Frame) -> Bricks:
         b = build_bricks(frame.positions, frame.radii)
         _BRICKS_CACHE[frame] = b
     return b
+
+
+_COLOR_CACHE: "weakref.WeakKeyDictionary[Frame, dict]" = weakref.WeakKeyDictionary()
+_SCRATCH = threading.local()
+
+
+def _colors_for(f: Frame, colors: object, cmap: str, color_range: object) -> np.ndarray:
+    """``resolve_colors``, remembered per frame for specs that can be keys (None, a name, 3
+    numbers): building (N, 3) colours costs ~3 ms at 0.5M, a tenth of a PLT frame."""
+    key = None
+    try:
+        if colors is None or isinstance(colors, str):
+            key = (colors, cmap, None if color_range is None else tuple(map(float, color_range)))
+        elif not isinstance(colors, np.ndarray) and len(colors) == 3:  # type: ignore[arg-type]
+            key = (tuple(float(c) for c in colors), None, None)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        key = None
+    if key is None:
+        return resolve_colors(f, colors, cmap, color_range)
+    per = _COLOR_CACHE.setdefault(f, {})
+    cols = per.get(key)
+    if cols is None:
+        cols = resolve_colors(f, colors, cmap, color_range)
+        cols.setflags(write=False)
+        if len(per) >= 8:
+            per.clear()
+        per[key] = cols
+    return cols
+
+
+def _scratch(hs: int, ws: int) -> tuple[np.ndarray, np.ndarray]:
+    """(hits, depth) buffers of this thread, reused between renders of the same size (a fresh
+    12 MB pair costs ~0.5 ms of page faults per 1024x1024 frame)."""
+    buf = getattr(_SCRATCH, "buf", None)
+    if buf is None or buf[0].shape != (hs, ws):
+        buf = (np.empty((hs, ws), np.int32), np.empty((hs, ws), np.float64))
+        _SCRATCH.buf = buf
+    return buf
 
 
 def accel_for(frame: Frame) -> _accel.AccelType:
@@ -246,7 +273,7 @@ def render(
         raise RenderError(f"background must be 3 finite numbers, got {background!r}")
     if visibility not in VISIBILITY:
         raise RenderError(f"visibility must be one of {VISIBILITY}, got {visibility!r}")
-    cols = resolve_colors(f, colors, cmap, color_range)
+    cols = _colors_for(f, colors, cmap, color_range)
     # PLT shading after splatting traces no ray: no acceleration structure to build.
     acc = None
     if accel is not None or src is None or visibility == "raycast":
@@ -254,7 +281,7 @@ def render(
         if len(acc.radii) != len(f):
             raise RenderError("the acceleration structure was built for another frame")
     # A camera inside a particle would see only that particle's inside.
-    inside = _inside(f.positions, f.radii, *camera.eye)
+    inside = eye_inside(bricks_for(f), *camera.eye)
     if inside >= 0:
         raise RenderError(f"the camera eye {camera.eye} is inside particle {inside}")
     params = np.array([ph.ambient, ph.diffuse, ph.specular, ph.shininess], np.float64)
@@ -271,8 +298,7 @@ def render(
         image = np.empty((camera.height, camera.width, 3), np.float32)
     with _threads(threads if threads is not None else get_threads()) as nt:
         bands = band_order(hs, nt)
-        hits = np.empty((hs, ws), np.int32)
-        depth = np.empty((hs, ws), np.float64)
+        hits, depth = _scratch(hs, ws)
         if visibility == "raster":
             raster_visibility(bricks_for(f), raster, hits, depth, nt)
         else:
@@ -295,5 +321,7 @@ def render(
                            src.index, src.factor, src.res, src.res, src.param, bands, 4, shaded)
         if ss > 1:
             box_downsample(shaded, ss, image)
-            hits = np.ascontiguousarray(hits[ss // 2::ss, ss // 2::ss])
-    return (image, hits) if return_hits else image
+    if return_hits:
+        # A copy: the buffer is reused by this thread's next render.
+        return image, hits[ss // 2::ss, ss // 2::ss].copy()
+    return image

@@ -384,3 +384,20 @@ def raster_visibility(bricks: Bricks, raster: np.ndarray, hits: np.ndarray, dept
     # Interleave bands over threads (numba splits a prange into equal contiguous parts).
     order = np.concatenate([np.arange(t, nbands, threads) for t in range(threads)]).astype(np.int64)
     _raster_bands(bricks, raster, rect, near, bstart, items, order, BAND, hits, depth)
+
+
+@njit
+def eye_inside(b, x, y, z):
+    """Index of a sphere containing the point (x, y, z), or -1: only the bricks whose bounds
+    hold the point are searched (~0.1 ms for 0.5M spheres instead of ~1 ms for all)."""
+    for c in range(b.start.shape[0] - 1):
+        if (b.blo[c, 0] <= x <= b.bhi[c, 0] and b.blo[c, 1] <= y <= b.bhi[c, 1]
+                and b.blo[c, 2] <= z <= b.bhi[c, 2]):
+            for k in range(b.start[c], b.start[c + 1]):
+                dx = b.spheres[k, 0] - x
+                dy = b.spheres[k, 1] - y
+                dz = b.spheres[k, 2] - z
+                r = b.spheres[k, 3]
+                if dx * dx + dy * dy + dz * dz < r * r:
+                    return b.ids[k]
+    return -1
