@@ -88,13 +88,16 @@ def test_passes_and_threads_do_not_change_the_result():
 
 
 def test_time_budget_stops_early():
+    # A budget far below one pass (any pass takes microseconds): the run stops after the
+    # first pass whatever the machine's speed (1 ms was exceeded only by the third pass on a
+    # fast, quiet machine).
     f = examples.cracked_block(8, 8, 6, seed=1)[0]
     cam = luxel.Camera.fit(f, width=32, height=24)
     hits, depth = _vis(f, cam)
     acc = luxel.accel.build(f)
     calls = []
     _, done = reference_T(acc, cam.raster(), hits, depth, band_order(24, 2), 4,
-                          luxel.DiffuseInterreflection(), 4096, time_budget=1e-3,
+                          luxel.DiffuseInterreflection(), 4096, time_budget=1e-9,
                           pass_samples=2, progress=lambda d, t: calls.append((d, t)))
     assert done == 2 and calls == [(2, 4096)]
 
