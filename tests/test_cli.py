@@ -127,3 +127,19 @@ def test_optional_command_may_be_absent(monkeypatch, capsys):
     with pytest.raises(SystemExit) as e:
         main(["--version"])
     assert e.value.code == 0 and "luxel" in capsys.readouterr().out
+
+
+def test_interrupt_seen_through_numba_system_error():
+    # numba turns a Ctrl-C that lands while a parallel kernel is entered into a SystemError
+    # caused by the KeyboardInterrupt; the CLI must still exit as interrupted (130).
+    from luxel.cli._util import interrupted
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ki:
+            raise SystemError("returned a result with an exception set") from ki
+    except SystemError as exc:
+        assert interrupted(exc)
+    assert not interrupted(SystemError("something else"))
+    assert interrupted(KeyboardInterrupt())

@@ -20,7 +20,7 @@ import traceback
 from collections.abc import Sequence
 from types import ModuleType
 
-from ._util import UsageError
+from ._util import UsageError, interrupted
 
 __all__ = ["COMMANDS", "OPTIONAL_COMMANDS", "UsageError", "main"]
 
@@ -103,6 +103,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"luxel: error: {msg}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
+        print("luxel: interrupted", file=sys.stderr)
+        return 130
+    except SystemError as exc:
+        if not interrupted(exc):
+            raise
         print("luxel: interrupted", file=sys.stderr)
         return 130
     return 0

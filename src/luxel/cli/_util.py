@@ -129,3 +129,17 @@ def progress(total: int, desc: str, quiet: bool, unit: str = "frame"):
 
     return tqdm(total=total, desc=desc, unit=unit, disable=quiet or total <= 1,
                 file=sys.stderr, dynamic_ncols=True)
+
+
+def interrupted(exc: BaseException) -> bool:
+    """Is ``exc`` a Ctrl-C? Also when numba turned it into a SystemError: a signal that
+    lands while a parallel kernel is being entered surfaces as "SystemError: ... returned a
+    result with an exception set", with the KeyboardInterrupt as its cause."""
+    seen = 0
+    e: BaseException | None = exc
+    while e is not None and seen < 16:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        e = e.__cause__ or e.__context__
+        seen += 1
+    return False

@@ -17,8 +17,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._util import (UsageError, floats, frame_range, is_store, model_from_args, model_options,
-                    progress, read_options, size)
+from ._util import (UsageError, floats, frame_range, interrupted, is_store, model_from_args,
+                    model_options, progress, read_options, size)
 
 log = logging.getLogger("luxel")
 
@@ -409,7 +409,9 @@ def run(args: argparse.Namespace) -> int:
                 bar.update(1)
             if samples_bar is not None:
                 samples_bar.close()
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
+        if not interrupted(exc):
+            raise
         kept = f"; the {len(done)} file(s) written are kept" if done else ""
         mv = f"; {args.movie} was not written" if movie is not None else ""
         print(f"luxel render: interrupted{kept}{mv}", file=sys.stderr)

@@ -6,16 +6,27 @@ unit pixel-centre ray to the nearest sphere. It is faster on dense packings beca
 spheres are hidden and are rejected a brick at a time:
 
 1. :func:`build_bricks` (once per frame): spheres sorted by the cell of a coarse grid
-   (a *brick*, ~8 centres) that holds their centre, with each brick's tight bounds.
+   (a *brick*, ~8 centres) that holds their centre, and within a brick by the octant of
+   the brick that holds it, with each brick's tight bounds.
 2. ``_project_bricks`` (per view, in parallel): each brick's screen rectangle (the bounds of
    its 8 projected corners; the whole screen when it reaches behind the eye) and its
    nearest distance from the eye.
-3. ``_bin_bricks``: bricks in a front-to-back order (axis by axis away from the eye: every
-   brick that can hide another comes first), binned by the horizontal bands they touch.
+3. ``_bin_bricks`` (in parallel over slabs): bricks in a front-to-back order (axis by axis
+   away from the eye: every brick that can hide another comes first), binned by the
+   horizontal bands they touch.
 4. ``raster_visibility`` (bands in parallel): for each brick of the band, in order, skip it
    when all the depth in its rectangle is already nearer than the brick (an 8x8 tile
-   max-depth buffer, refreshed lazily); else the same test per sphere, then every pixel of
-   the sphere's exact screen bounds intersects its own ray with the sphere.
+   max-depth buffer, refreshed lazily); else its octants nearest the eye first, the same
+   test per sphere, then every pixel of the sphere's exact screen bounds intersects its own
+   ray with the sphere.
+
+The order only decides how much is skipped, never the result: a brick or sphere is skipped
+only when everything it could cover is already nearer.
+
+Measured on the 0.5M block at 1024x1024, 2 threads (2026-12-15): near-octants first, the
+vectorised tile refresh and the parallel binning together 6-14% less time per frame; bounding
+each row by the exact roots of the disc (fewer corner pixels) and a branch-free pixel loop
+were both slower (the early-out on hidden pixels is what pays), and were dropped.
 
 The per-pixel test is the ray-sphere intersection along the *unnormalised* pixel direction
 D = d0 + du u + dv v: with q = c - eye, b = D.q, C = |q|^2 - r^2, the near root is
@@ -47,6 +58,8 @@ class Bricks(NamedTuple):
     cell        f64 (3,)      brick edge length (all equal)
     dims        i64 (3,)      bricks along x, y, z
     start       i64 (C+1,)    spheres of brick c are rows start[c]:start[c+1] below
+    sub         i64 (8C+1,)   within brick c, the spheres of octant o (bit 0: x, 1: y, 2: z
+                              above the brick's centre) are rows sub[8c+o]:sub[8c+o+1]
     spheres     f64 (N, 4)    (x, y, z, r), brick by brick
     ids         i32 (N,)      sphere index of each row
     blo, bhi    f64 (C, 3)    tight bounds of each brick's spheres (radii included)
@@ -57,6 +70,7 @@ class Bricks(NamedTuple):
     cell: np.ndarray
     dims: np.ndarray
     start: np.ndarray
+    sub: np.ndarray
     spheres: np.ndarray
     ids: np.ndarray
     blo: np.ndarray
@@ -65,12 +79,17 @@ class Bricks(NamedTuple):
 
 @njit
 def _brick_of(centers, lo, inv, dims, out):
+    """out[i] = 8 * brick + octant of sphere i's centre within its brick."""
     nx, ny, nz = dims[0], dims[1], dims[2]
     for i in range(centers.shape[0]):
-        ix = min(max(int((centers[i, 0] - lo[0]) * inv), 0), nx - 1)
-        iy = min(max(int((centers[i, 1] - lo[1]) * inv), 0), ny - 1)
-        iz = min(max(int((centers[i, 2] - lo[2]) * inv), 0), nz - 1)
-        out[i] = ix + nx * (iy + ny * iz)
+        fx = (centers[i, 0] - lo[0]) * inv
+        fy = (centers[i, 1] - lo[1]) * inv
+        fz = (centers[i, 2] - lo[2]) * inv
+        ix = min(max(int(fx), 0), nx - 1)
+        iy = min(max(int(fy), 0), ny - 1)
+        iz = min(max(int(fz), 0), nz - 1)
+        o = (int(fx - ix >= 0.5) + 2 * int(fy - iy >= 0.5) + 4 * int(fz - iz >= 0.5))
+        out[i] = 8 * (ix + nx * (iy + ny * iz)) + o
 
 
 @njit
@@ -99,7 +118,8 @@ def build_bricks(centers: np.ndarray, radii: np.ndarray, per_brick: float = PER_
     if n == 0:
         z3 = np.zeros(3)
         return Bricks(z3, np.ones(3), np.ones(3, np.int64), np.zeros(2, np.int64),
-                      np.zeros((0, 4)), np.zeros(0, np.int32), np.zeros((1, 3)), np.zeros((1, 3)))
+                      np.zeros(9, np.int64), np.zeros((0, 4)), np.zeros(0, np.int32),
+                      np.zeros((1, 3)), np.zeros((1, 3)))
     lo = c.min(axis=0).astype(np.float64)
     hi = c.max(axis=0).astype(np.float64)
     ext = np.maximum(hi - lo, 1e-9 * max(1.0, float(np.abs(hi).max())))
@@ -113,14 +133,15 @@ def build_bricks(centers: np.ndarray, radii: np.ndarray, per_brick: float = PER_
     _brick_of(c, lo, 1.0 / h, dims, key)
     order = np.argsort(key, kind="stable").astype(np.int64)
     nb = int(np.prod(dims))
-    start = np.zeros(nb + 1, np.int64)
-    np.cumsum(np.bincount(key, minlength=nb), out=start[1:])
+    sub = np.zeros(8 * nb + 1, np.int64)
+    np.cumsum(np.bincount(key, minlength=8 * nb), out=sub[1:])
+    start = np.ascontiguousarray(sub[::8])
     spheres = np.empty((n, 4))
     ids = np.empty(n, np.int32)
     blo = np.empty((nb, 3))
     bhi = np.empty((nb, 3))
     _fill(c, r, order, start, spheres, ids, blo, bhi)
-    return Bricks(lo, np.full(3, h), dims, start, spheres, ids, blo, bhi)
+    return Bricks(lo, np.full(3, h), dims, start, sub, spheres, ids, blo, bhi)
 
 
 @njit
@@ -212,39 +233,85 @@ def _axis_order(e, n):
     return out
 
 
-@njit
-def _bin_bricks(b, raster, rect, band, nbands):
-    """Per band, the bricks touching it, in front-to-back order: (bstart (nbands+1,), items)."""
+@pjit
+def _bin_bricks(b, raster, rect, band, nbands, parts):
+    """Per band, the bricks touching it, in front-to-back order: (bstart (nbands+1,), items).
+
+    The outermost axis of the order is split into ``parts`` runs binned in parallel (count,
+    then fill); a band lists part 0's bricks, then part 1's, ..., so the order is the serial
+    one (binning 65k bricks serially took ~13% of a 0.5M frame on two threads).
+    """
     nx, ny, nz = b.dims[0], b.dims[1], b.dims[2]
     inv = 1.0 / b.cell[0]
     ox = _axis_order(int(math.floor((raster[0] - b.lo[0]) * inv)), nx)
     oy = _axis_order(int(math.floor((raster[1] - b.lo[1]) * inv)), ny)
     oz = _axis_order(int(math.floor((raster[2] - b.lo[2]) * inv)), nz)
-    counts = np.zeros(nbands + 1, np.int64)
-    for a in range(nz):
-        for bb in range(ny):
-            base = nx * (oy[bb] + ny * oz[a])
-            for cc in range(nx):
-                c = ox[cc] + base
-                if rect[c, 0] > rect[c, 1] or rect[c, 2] > rect[c, 3]:
-                    continue
-                for q in range(rect[c, 2] // band, rect[c, 3] // band + 1):
-                    counts[q + 1] += 1
+    np_ = min(parts, nz)
+    counts = np.zeros((np_, nbands), np.int64)
+    for p in numba.prange(np_):
+        for a in range(p * nz // np_, (p + 1) * nz // np_):
+            for bb in range(ny):
+                base = nx * (oy[bb] + ny * oz[a])
+                for cc in range(nx):
+                    c = ox[cc] + base
+                    if rect[c, 0] > rect[c, 1] or rect[c, 2] > rect[c, 3]:
+                        continue
+                    for q in range(rect[c, 2] // band, rect[c, 3] // band + 1):
+                        counts[p, q] += 1
+    bstart = np.zeros(nbands + 1, np.int64)
+    fill = np.empty((np_, nbands), np.int64)
+    run = 0
     for q in range(nbands):
-        counts[q + 1] += counts[q]
-    items = np.empty(counts[nbands], np.int64)
-    fill = counts[:nbands].copy()
-    for a in range(nz):
-        for bb in range(ny):
-            base = nx * (oy[bb] + ny * oz[a])
-            for cc in range(nx):
-                c = ox[cc] + base
-                if rect[c, 0] > rect[c, 1] or rect[c, 2] > rect[c, 3]:
-                    continue
-                for q in range(rect[c, 2] // band, rect[c, 3] // band + 1):
-                    items[fill[q]] = c
-                    fill[q] += 1
-    return counts, items
+        bstart[q] = run
+        for p in range(np_):
+            fill[p, q] = run
+            run += counts[p, q]
+    bstart[nbands] = run
+    items = np.empty(run, np.int64)
+    for p in numba.prange(np_):
+        for a in range(p * nz // np_, (p + 1) * nz // np_):
+            for bb in range(ny):
+                base = nx * (oy[bb] + ny * oz[a])
+                for cc in range(nx):
+                    c = ox[cc] + base
+                    if rect[c, 0] > rect[c, 1] or rect[c, 2] > rect[c, 3]:
+                        continue
+                    for q in range(rect[c, 2] // band, rect[c, 3] // band + 1):
+                        items[fill[p, q]] = c
+                        fill[p, q] += 1
+    return bstart, items
+
+
+@njit(inline="always")
+def _tile_max(depth, row0, col0, w):
+    """Largest depth of the 8x8 tile whose top-left pixel is (row0, col0) (clipped to the
+    image). A full tile keeps one running maximum per column, so the eight loads of a row
+    are one vector operation; a reduction in one accumulator would not vectorise."""
+    h = depth.shape[0]
+    if row0 + TILE <= h and col0 + TILE <= w:
+        m0 = depth[row0, col0]
+        m1 = depth[row0, col0 + 1]
+        m2 = depth[row0, col0 + 2]
+        m3 = depth[row0, col0 + 3]
+        m4 = depth[row0, col0 + 4]
+        m5 = depth[row0, col0 + 5]
+        m6 = depth[row0, col0 + 6]
+        m7 = depth[row0, col0 + 7]
+        for row in range(row0 + 1, row0 + TILE):
+            m0 = max(m0, depth[row, col0])
+            m1 = max(m1, depth[row, col0 + 1])
+            m2 = max(m2, depth[row, col0 + 2])
+            m3 = max(m3, depth[row, col0 + 3])
+            m4 = max(m4, depth[row, col0 + 4])
+            m5 = max(m5, depth[row, col0 + 5])
+            m6 = max(m6, depth[row, col0 + 6])
+            m7 = max(m7, depth[row, col0 + 7])
+        return max(max(max(m0, m1), max(m2, m3)), max(max(m4, m5), max(m6, m7)))
+    m = 0.0
+    for row in range(row0, min(row0 + TILE, h)):
+        for col in range(col0, min(col0 + TILE, w)):
+            m = max(m, depth[row, col])
+    return m
 
 
 @njit
@@ -254,13 +321,7 @@ def _occluded(depth, tmax, dirty, r0, x0, x1, y0, y1, nearest, w):
     for ty in range((y0 - r0) // TILE, (y1 - r0) // TILE + 1):
         for tx in range(x0 // TILE, x1 // TILE + 1):
             if dirty[ty, tx]:
-                m = 0.0
-                for row in range(r0 + ty * TILE, r0 + ty * TILE + TILE):
-                    if row >= depth.shape[0]:
-                        break
-                    for col in range(tx * TILE, min(tx * TILE + TILE, w)):
-                        m = max(m, depth[row, col])
-                tmax[ty, tx] = m
+                tmax[ty, tx] = _tile_max(depth, r0 + ty * TILE, tx * TILE, w)
                 dirty[ty, tx] = False
             if tmax[ty, tx] >= nearest:
                 return False
@@ -326,48 +387,57 @@ def _raster_bands(b, raster, rect, near, bstart, items, order, band, hits, depth
             y1 = min(rect[c, 3], r1 - 1)
             if _occluded(depth, tmax, dirty, r0, rect[c, 0], rect[c, 1], y0, y1, near[c], w):
                 continue
-            for k in range(b.start[c], b.start[c + 1]):
-                qx = b.spheres[k, 0] - ex
-                qy = b.spheres[k, 1] - ey
-                qz = b.spheres[k, 2] - ez
-                rad = b.spheres[k, 3]
-                sx0, sx1, sy0, sy1 = _sphere_rect(qx, qy, qz, rad, cam, h, w)
-                sy0 = max(sy0, r0)
-                sy1 = min(sy1, r1 - 1)
-                if sx0 > sx1 or sy0 > sy1:
-                    continue
-                qq = qx * qx + qy * qy + qz * qz
-                cc = qq - rad * rad
-                tnear = math.sqrt(qq) - rad
-                if _occluded(depth, tmax, dirty, r0, sx0, sx1, sy0, sy1, tnear, w):
-                    continue
-                sid = b.ids[k]
-                for row in range(sy0, sy1 + 1):
-                    d0 = a0 + av0 * row
-                    d1 = a1 + av1 * row
-                    d2 = a2 + av2 * row
-                    hit_any = False
-                    for col in range(sx0, sx1 + 1):
-                        # Hidden already by something nearer than the sphere's nearest point:
-                        # the common case when overdrawing, decided before any square root.
-                        if depth[row, col] <= tnear:
-                            continue
-                        D0 = d0 + au0 * col
-                        D1 = d1 + au1 * col
-                        D2 = d2 + au2 * col
-                        bq = D0 * qx + D1 * qy + D2 * qz
-                        dd = D0 * D0 + D1 * D1 + D2 * D2
-                        disc = bq * bq - dd * cc
-                        if disc >= 0.0 and bq > 0.0:
-                            t = cc / (bq + math.sqrt(disc)) * math.sqrt(dd)
-                            if t < depth[row, col]:
-                                depth[row, col] = t
-                                hits[row, col] = sid
-                                hit_any = True
-                    if hit_any:
-                        ty = (row - r0) // TILE
-                        for tx in range(sx0 // TILE, sx1 // TILE + 1):
-                            dirty[ty, tx] = True
+            # The brick's octants nearest the eye first (the same axis-by-axis order as the
+            # bricks'), so that the spheres behind are rejected by the tests below rather
+            # than drawn and then overdrawn.
+            cx = b.lo[0] + b.cell[0] * (c % b.dims[0] + 0.5)
+            cy = b.lo[1] + b.cell[1] * ((c // b.dims[0]) % b.dims[1] + 0.5)
+            cz = b.lo[2] + b.cell[2] * (c // (b.dims[0] * b.dims[1]) + 0.5)
+            flip = int(ex >= cx) + 2 * int(ey >= cy) + 4 * int(ez >= cz)
+            for so in range(8):
+                o = 8 * c + (so ^ flip)
+                for k in range(b.sub[o], b.sub[o + 1]):
+                    qx = b.spheres[k, 0] - ex
+                    qy = b.spheres[k, 1] - ey
+                    qz = b.spheres[k, 2] - ez
+                    rad = b.spheres[k, 3]
+                    sx0, sx1, sy0, sy1 = _sphere_rect(qx, qy, qz, rad, cam, h, w)
+                    sy0 = max(sy0, r0)
+                    sy1 = min(sy1, r1 - 1)
+                    if sx0 > sx1 or sy0 > sy1:
+                        continue
+                    qq = qx * qx + qy * qy + qz * qz
+                    cc = qq - rad * rad
+                    tnear = math.sqrt(qq) - rad
+                    if _occluded(depth, tmax, dirty, r0, sx0, sx1, sy0, sy1, tnear, w):
+                        continue
+                    sid = b.ids[k]
+                    for row in range(sy0, sy1 + 1):
+                        d0 = a0 + av0 * row
+                        d1 = a1 + av1 * row
+                        d2 = a2 + av2 * row
+                        hit_any = False
+                        for col in range(sx0, sx1 + 1):
+                            # Hidden already by something nearer than the sphere's nearest point:
+                            # the common case when overdrawing, decided before any square root.
+                            if depth[row, col] <= tnear:
+                                continue
+                            D0 = d0 + au0 * col
+                            D1 = d1 + au1 * col
+                            D2 = d2 + au2 * col
+                            bq = D0 * qx + D1 * qy + D2 * qz
+                            dd = D0 * D0 + D1 * D1 + D2 * D2
+                            disc = bq * bq - dd * cc
+                            if disc >= 0.0 and bq > 0.0:
+                                t = cc / (bq + math.sqrt(disc)) * math.sqrt(dd)
+                                if t < depth[row, col]:
+                                    depth[row, col] = t
+                                    hits[row, col] = sid
+                                    hit_any = True
+                        if hit_any:
+                            ty = (row - r0) // TILE
+                            for tx in range(sx0 // TILE, sx1 // TILE + 1):
+                                dirty[ty, tx] = True
 
 
 def raster_visibility(bricks: Bricks, raster: np.ndarray, hits: np.ndarray, depth: np.ndarray,
@@ -380,7 +450,7 @@ def raster_visibility(bricks: Bricks, raster: np.ndarray, hits: np.ndarray, dept
     rect = np.empty((nb, 4), np.int32)
     near = np.empty(nb)
     _project_bricks(bricks, raster, h, w, rect, near)
-    bstart, items = _bin_bricks(bricks, raster, rect, BAND, nbands)
+    bstart, items = _bin_bricks(bricks, raster, rect, BAND, nbands, 2 * threads)
     # Interleave bands over threads (numba splits a prange into equal contiguous parts).
     order = np.concatenate([np.arange(t, nbands, threads) for t in range(threads)]).astype(np.int64)
     _raster_bands(bricks, raster, rect, near, bstart, items, order, BAND, hits, depth)
