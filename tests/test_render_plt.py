@@ -190,5 +190,5 @@ def test_errors(store, tmp_path):
     from luxel import store as lstore
 
     bare = lstore.create(tmp_path / "bare.zarr", examples.cube4())
-    with pytest.raises(RenderError, match="no baked textures"):
+    with pytest.raises(RenderError, match="no PLTs"):
         luxel.render(bare, None, "plt")

@@ -144,39 +144,6 @@ def _shading_options(args: argparse.Namespace, store) -> dict:
     return kw
 
 
-def _resolve_rep(store, k: int, rep: str) -> str:
-    """The representation of frame ``k`` that ``--plt rep`` names, checked to exist (before
-    anything is rendered, so that a sequence does not stop half-way for a missing frame)."""
-    from ..errors import RenderError
-
-    where = f"{store.path}, frame {k}"
-    if rep == "raw":
-        status = store.plt_status(k)
-        if status is None:
-            raise RenderError(f"{where}: no PLTs; run `luxel bake {store.path}` first")
-        if status["chunks_done"] < status["n_chunks"]:
-            raise RenderError(f"{where}: the bake is incomplete ({status['chunks_done']} of "
-                              f"{status['n_chunks']} chunks); run `luxel bake` again to finish it")
-        return rep
-    names = store.reps(k)
-    have = ", ".join(names) if names else "none"
-    if rep in ("vq", "pca"):
-        # "vq4", "vq2.5", "pca8", "pca8-f16": the kind followed by its parameter.
-        cands = [n for n in names if n.startswith(rep) and n[len(rep):len(rep) + 1].isdigit()]
-        if not cands:
-            hint = "--vq 4" if rep == "vq" else "--pca 8"
-            raise RenderError(f"{where}: no {rep} representation (has: {have}); make one with "
-                              f"`luxel compress {store.path} {hint}`")
-        if len(cands) > 1:
-            raise RenderError(f"{where}: several {rep} representations ({', '.join(cands)}); "
-                              f"name one with --plt")
-        return cands[0]
-    if rep not in names:
-        raise RenderError(f"{where}: no representation {rep!r} (has: {have}; --plt takes raw, "
-                          f"vq, pca or one of these names)")
-    return rep
-
-
 def _base_camera(args: argparse.Namespace, frame, wh: tuple[int, int]):
     from ..render import Camera
 
@@ -286,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..config import get_threads
     from ..errors import CameraError, RenderError
-    from ..render import Phong, write_npy, write_png
+    from ..render import Phong, resolve_rep, write_npy, write_png
     from ..render import render as render_image
     from ..render.image import to_srgb8
     from ..render.series import MovieWriter, prefetch
@@ -331,7 +298,7 @@ def run(args: argparse.Namespace) -> int:
     reps: dict[int, str] = {}
     if args.shading == "plt":
         for k in dict.fromkeys(frames):
-            reps[k] = _resolve_rep(store, k, args.plt or "raw")
+            reps[k] = resolve_rep(store, k, args.plt or "raw")
     colors = floats(args.color, 3, "--color") if args.color else args.color_by
     vrange = floats(args.vrange, 2, "--range") if args.vrange else None
     kw.update(colors=colors, cmap=args.cmap, color_range=vrange,

@@ -153,32 +153,36 @@ def plt_source(plts: object, *, parametrization: str | None = None, frame: int =
 
 def resolve_rep(store, frame: int, rep: str) -> str:
     """The stored name of representation ``rep`` of ``frame``: "raw", an exact name, or the
-    only one of kind "vq" / "pca". RenderError (listing what is stored) if there is none, or
-    several of the kind. Cheap: reads only the store's metadata."""
+    only one of kind "vq" / "pca". RenderError (listing what is stored, and the command that
+    makes what is missing) if there is none, or several of the kind. Cheap: reads only the
+    store's metadata, so a sequence can be checked before anything is rendered."""
+    where = store.where(frame)
     if rep == "raw":
         status = store.plt_status(frame)
         if status is None:
-            raise RenderError(f"{store.where(frame)}: no baked textures; run `luxel bake` first")
+            raise RenderError(f"{where}: no PLTs (baked textures); run `luxel bake "
+                              f"{store.path}` first")
         if not status["complete"]:
-            raise RenderError(f"{store.where(frame)}: the bake is incomplete "
-                              f"({status['chunks_done']} of {status['n_chunks']} chunks); run "
-                              "`luxel bake` again to finish it")
+            raise RenderError(f"{where}: the bake is incomplete ({status['chunks_done']} of "
+                              f"{status['n_chunks']} chunks); run `luxel bake` again to finish it")
         return "raw"
     names = store.reps(frame)
     if rep in names:
         return rep
+    have = ", ".join(names) if names else "none"
     if rep in ("vq", "pca"):
+        # "vq4", "vq2.5", "pca8", "pca8-f16": the kind followed by its parameter.
         cands = [n for n in names if n.startswith(rep) and n[len(rep):len(rep) + 1].isdigit()]
         if len(cands) == 1:
             return cands[0]
         if not cands:
-            raise RenderError(f"{store.where(frame)}: no {rep.upper()} representation "
-                              f"(stored: {', '.join(names) or 'none'}); run `luxel compress "
-                              f"{store.path} --{rep} ...` first")
-        raise RenderError(f"{store.where(frame)}: several {rep.upper()} representations "
-                          f"({', '.join(cands)}); name one")
-    raise RenderError(f"{store.where(frame)}: no representation {rep!r} (stored: raw"
-                      f"{', ' if names else ''}{', '.join(names)})")
+            hint = "--vq 4" if rep == "vq" else "--pca 8"
+            raise RenderError(f"{where}: no {rep} representation (has: {have}); make one with "
+                              f"`luxel compress {store.path} {hint}`")
+        raise RenderError(f"{where}: several {rep} representations ({', '.join(cands)}); "
+                          "name one (--plt NAME)")
+    raise RenderError(f"{where}: no representation {rep!r} (has: {have}; raw, vq, pca or one "
+                      "of these names)")
 
 
 def load_plts(store: object, frame: int = 0, rep: str = "raw") -> PLTSource:
@@ -191,7 +195,8 @@ def load_plts(store: object, frame: int = 0, rep: str = "raw") -> PLTSource:
     rep : "raw" (the baked PLTs, kept as their uint8 codes), a representation name
         ("cull", "vq4", "pca8", "pca8-f16", ...) or "vq" / "pca" for the only one of that kind
 
-    Raises StoreError (no PLTs, incomplete bake) or RenderError (no such representation).
+    Raises RenderError (no PLTs, an incomplete bake, no such representation), naming the
+    frame and the command that makes what is missing.
     """
     from ..compress.store import load_rep
     from ..store import Store
@@ -199,9 +204,12 @@ def load_plts(store: object, frame: int = 0, rep: str = "raw") -> PLTSource:
 
     st = store if isinstance(store, Store) else open_store(store)
     k = st._check_frame(frame)
+    if rep == "raw":
+        resolve_rep(st, k, rep)  # no PLTs / an incomplete bake: say so, and how to mend it
     status = st.plt_status(k)
     if status is None:
-        raise RenderError(f"{st.where(k)}: no baked textures; run `luxel bake` first")
+        raise RenderError(f"{st.where(k)}: no PLTs (baked textures); run `luxel bake "
+                          f"{st.path}` first")
     bake_params = dict(status.get("params") or {})
     param = _param_code(bake_params.get("parametrization"))
     pname = {v: k_ for k_, v in PARAMETRIZATIONS.items()}[param]
