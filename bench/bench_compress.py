@@ -92,7 +92,23 @@ def main(argv=None) -> None:
     kept_u8 = c.mask.sum() * res * res + (N + 7) // 8
     rows.append(["cull (uint8 texels, computed)", f"{kept_u8 / N:.2f}",
                  f"{N * res * res / kept_u8:.1f}", "inf", "0.000", "-", "-", "lossless"])
+    n_distinct: dict[int, int] = {}
+
+    def too_big(x, r, label):
+        # AO bakes hold many identical (black) textures: a ratio may ask for more codewords
+        # than there are distinct textures, which vq() refuses; say so in the table.
+        if id(x) not in n_distinct:
+            n_distinct[id(x)] = len(np.unique(x.reshape(len(x), -1), axis=0))
+        d = n_distinct[id(x)]
+        if round(len(x) / r) <= d:
+            return False
+        rows.append([f"VQ {r:g}:1 ({label})", "-", "-", "-", "-", "-", "-",
+                     f"n/a: only {d} distinct textures (lossless at {len(x) / d:.1f}:1)"])
+        return True
+
     for r in ratios:
+        if too_big(sub, r, f"{len(sub)} subset"):
+            continue
         e = vq(sub, ratio=r, codebook="uint8")
         f = vq(sub, ratio=r, method="fast", codebook="uint8")
         rows.append(row(f"VQ exact {r:g}:1 ({len(sub)} subset)", e.metrics))
@@ -103,6 +119,8 @@ def main(argv=None) -> None:
         print(f"  VQ {r:g}:1 subset: exact {e.metrics.encode_s:.1f} s, fast "
               f"{f.metrics.encode_s:.1f} s, MSE ratio {q:.4f}", flush=True)
     for r in ratios:
+        if too_big(t, r, "full set"):
+            continue
         f = vq(t, ratio=r, method="fast", codebook="uint8")
         rows.append(row(f"VQ fast {r:g}:1 (K={f.size})", f.metrics))
         pts.setdefault("VQ fast", []).append(f.metrics)

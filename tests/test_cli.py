@@ -143,3 +143,26 @@ def test_interrupt_seen_through_numba_system_error():
         assert interrupted(exc)
     assert not interrupted(SystemError("something else"))
     assert interrupted(KeyboardInterrupt())
+
+
+def test_main_exits_130_on_numba_interrupt_and_reraises_other_system_errors(monkeypatch):
+    import luxel.cli as cli
+
+    def numba_interrupt(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ki:
+            raise SystemError("returned a result with an exception set") from ki
+
+    def other(args):
+        raise SystemError("a real bug")
+
+    for fn, expect in ((numba_interrupt, 130), (other, None)):
+        mods = cli._modules()
+        monkeypatch.setattr(mods["info"], "run", fn)
+        monkeypatch.setattr(cli, "_modules", lambda mods=mods: mods)
+        if expect is None:
+            with pytest.raises(SystemError, match="a real bug"):
+                cli.main(["info", "x.xyz"])
+        else:
+            assert cli.main(["info", "x.xyz"]) == expect

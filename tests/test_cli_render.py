@@ -123,7 +123,7 @@ def _second_frame_unbaked(baked, tmp_path):
 
 @pytest.mark.parametrize("make, extra, code, msg", [
     (None, ["--plt", "vq8"], 1, "frame 0: no representation 'vq8' (has: cull, pca4, vq4"),
-    (_several_vq, ["--plt", "vq"], 1, "frame 0: several vq representations (vq2, vq4); name one (--plt NAME)"),
+    (_several_vq, ["--plt", "vq"], 1, "frame 0: several vq representations (vq2, vq4); name one"),
     (_unbaked, [], 1, "frame 0: no PLTs (baked textures); run `luxel bake"),
     (_unbaked, ["--plt", "pca"], 1, "frame 0: no pca representation (has: none)"),
     (_incomplete, [], 1, "frame 0: the bake is incomplete (1 of"),

@@ -103,6 +103,17 @@ def test_bricks_hold_every_sphere_once():
     f = examples.cracked_block(10, 9, 7, seed=0)[0]
     b = build_bricks(f.positions, f.radii)
     assert np.array_equal(np.sort(b.ids), np.arange(len(f)))
+    # Within brick c, octant o (bit 0: x, 1: y, 2: z above the brick's centre) holds rows
+    # sub[8c+o]:sub[8c+o+1]; the brick's rows are start[c]:start[c+1].
+    assert np.array_equal(b.start, b.sub[::8])
+    dims = b.dims
+    for c in range(len(b.start) - 1):
+        ijk = np.array([c % dims[0], (c // dims[0]) % dims[1], c // (dims[0] * dims[1])])
+        centre = b.lo + b.cell * (ijk + 0.5)
+        for o in range(8):
+            rows = b.spheres[b.sub[8 * c + o]:b.sub[8 * c + o + 1], :3]
+            bits = (rows >= centre).astype(int) @ np.array([1, 2, 4]) if len(rows) else rows
+            assert np.all(bits == o)
     for c in range(len(b.start) - 1):
         s, e = b.start[c], b.start[c + 1]
         if e > s:
@@ -129,3 +140,23 @@ def test_returned_hits_are_not_reused_buffers():
     a = luxel.render(f, cam, "phong", colors=(0.2, 0.4, 0.6))
     b = luxel.render(f, cam, "phong", colors=[0.2, 0.4, 0.6])
     assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_binning_in_parallel_keeps_the_serial_result(threads):
+    # The bricks are binned in parallel over slabs of the outermost axis (2 per thread, or
+    # fewer when there are fewer slabs): any thread count gives the same hits and depths,
+    # also with fewer slabs than parts.
+    from luxel.render._raster import raster_visibility
+
+    for f in (examples.cracked_block(16, 12, 2, seed=1)[0], examples.gas(3000, 0.05, seed=3)[0]):
+        cam = luxel.Camera.fit(f, direction=(0.3, -1, -0.6), width=70, height=50)
+        b = build_bricks(f.positions, f.radii)
+        out = []
+        for t in (1, threads):
+            hits = np.empty((50, 70), np.int32)
+            depth = np.empty((50, 70))
+            raster_visibility(b, cam.raster(), hits, depth, t)
+            out.append((hits, depth))
+        assert np.array_equal(out[0][0], out[1][0])
+        assert np.array_equal(out[0][1], out[1][1])

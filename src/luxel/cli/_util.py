@@ -134,12 +134,13 @@ def progress(total: int, desc: str, quiet: bool, unit: str = "frame"):
 def interrupted(exc: BaseException) -> bool:
     """Is ``exc`` a Ctrl-C? Also when numba turned it into a SystemError: a signal that
     lands while a parallel kernel is being entered surfaces as "SystemError: ... returned a
-    result with an exception set", with the KeyboardInterrupt as its cause."""
+    result with an exception set", with the KeyboardInterrupt as its direct cause (only
+    ``__cause__`` is followed: an error raised while handling a Ctrl-C is still an error)."""
     seen = 0
     e: BaseException | None = exc
     while e is not None and seen < 16:
         if isinstance(e, KeyboardInterrupt):
             return True
-        e = e.__cause__ or e.__context__
+        e = e.__cause__
         seen += 1
     return False

@@ -23,8 +23,10 @@ spheres are hidden and are rejected a brick at a time:
 The order only decides how much is skipped, never the result: a brick or sphere is skipped
 only when everything it could cover is already nearer.
 
-Measured on the 0.5M block at 1024x1024, 2 threads (2026-12-15): near-octants first, the
-vectorised tile refresh and the parallel binning together 6-14% less time per frame; bounding
+Measured on the 0.5M block at 1024x1024, 2 threads (2026-12-15, Intel Xeon): near-octants
+first, the vectorised tile refresh and the parallel binning together took 3-14% off the
+visibility pass in three interleaved A/B runs (best of 4-10 passes over a 12-view orbit:
+12.8 vs 13.5, 12.7 vs 13.1, 13.1 vs 15.2 ms; single passes vary by +-30%); bounding
 each row by the exact roots of the disc (fewer corner pixels) and a branch-free pixel loop
 were both slower (the early-out on hidden pixels is what pays), and were dropped.
 
@@ -239,7 +241,8 @@ def _bin_bricks(b, raster, rect, band, nbands, parts):
 
     The outermost axis of the order is split into ``parts`` runs binned in parallel (count,
     then fill); a band lists part 0's bricks, then part 1's, ..., so the order is the serial
-    one (binning 65k bricks serially took ~13% of a 0.5M frame on two threads).
+    one (binning 65k bricks serially took ~1 ms, ~8% of the visibility pass of a 0.5M frame
+    on two threads).
     """
     nx, ny, nz = b.dims[0], b.dims[1], b.dims[2]
     inv = 1.0 / b.cell[0]
@@ -289,14 +292,14 @@ def _tile_max(depth, row0, col0, w):
     are one vector operation; a reduction in one accumulator would not vectorise."""
     h = depth.shape[0]
     if row0 + TILE <= h and col0 + TILE <= w:
-        m0 = depth[row0, col0]
-        m1 = depth[row0, col0 + 1]
-        m2 = depth[row0, col0 + 2]
-        m3 = depth[row0, col0 + 3]
-        m4 = depth[row0, col0 + 4]
-        m5 = depth[row0, col0 + 5]
-        m6 = depth[row0, col0 + 6]
-        m7 = depth[row0, col0 + 7]
+        m0 = max(0.0, depth[row0, col0])
+        m1 = max(0.0, depth[row0, col0 + 1])
+        m2 = max(0.0, depth[row0, col0 + 2])
+        m3 = max(0.0, depth[row0, col0 + 3])
+        m4 = max(0.0, depth[row0, col0 + 4])
+        m5 = max(0.0, depth[row0, col0 + 5])
+        m6 = max(0.0, depth[row0, col0 + 6])
+        m7 = max(0.0, depth[row0, col0 + 7])
         for row in range(row0 + 1, row0 + TILE):
             m0 = max(m0, depth[row, col0])
             m1 = max(m1, depth[row, col0 + 1])

@@ -180,9 +180,9 @@ def resolve_rep(store, frame: int, rep: str) -> str:
             raise RenderError(f"{where}: no {rep} representation (has: {have}); make one with "
                               f"`luxel compress {store.path} {hint}`")
         raise RenderError(f"{where}: several {rep} representations ({', '.join(cands)}); "
-                          "name one (--plt NAME)")
-    raise RenderError(f"{where}: no representation {rep!r} (has: {have}; raw, vq, pca or one "
-                      "of these names)")
+                          "name one")
+    known = f"raw, vq, pca or one of {', '.join(names)}" if names else "raw"
+    raise RenderError(f"{where}: no representation {rep!r} (has: {have}; use {known})")
 
 
 def load_plts(store: object, frame: int = 0, rep: str = "raw") -> PLTSource:
