@@ -313,7 +313,10 @@ def test_sigint_in_a_real_process(xyz, tmp_path):
         [sys.executable, "-m", "luxel.cli", "render", str(xyz), "--radius", "0.8", "--orbit",
          "20000", "--size", "16x16", "--aa", "1", "--shading", "phong", "-o",
          str(d / "f_%05d.png"), "--movie", str(tmp_path / "m.mp4"), "--threads", "1", "-q"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # SIGINT as in a terminal, also when the test run itself was started in the
+        # background with SIGINT ignored (which the child would inherit).
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.time()
     while len(_files(d)) < 3 and time.time() - t0 < 120 and proc.poll() is None:
         time.sleep(0.05)

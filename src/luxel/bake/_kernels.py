@@ -154,6 +154,25 @@ def _bounce_dirs(key, samples, bounces):
     return out
 
 
+@njit(inline="always")
+def _pattern_normal(pat, k, zt, zb, c0, s0):
+    """Unit normal of sample k of the particle's pattern in the texel whose row spans
+    z in [zb, zt] and whose column starts at azimuth (cos, sin) = (c0, s0)."""
+    nz = zt + (zb - zt) * pat[k, 0]
+    sxy = math.sqrt(max(0.0, 1.0 - nz * nz))
+    nx = sxy * (c0 * pat[k, 1] - s0 * pat[k, 2])
+    ny = sxy * (s0 * pat[k, 1] + c0 * pat[k, 2])
+    return nx, ny, nz
+
+
+@njit(inline="always")
+def _to_world(lx, ly, lz, nx, ny, nz):
+    """The local direction (lx, ly, lz) (z along n) in world coordinates."""
+    tx, ty, tz, bx, by, bz = onb(nx, ny, nz)
+    return (lx * tx + ly * bx + lz * nx, lx * ty + ly * by + lz * ny,
+            lx * tz + ly * bz + lz * nz)
+
+
 @njit
 def _m_bits(samples):
     m = 0
@@ -190,14 +209,8 @@ def ao_chunk(acc, nbs, ndx, ndy, ndz, nr, start, stop, h, w, param, samples, see
                 s0 = math.sin(TWO_PI * j / w)
                 seen = 0
                 for k in range(samples):
-                    nz = zt + (zb - zt) * pat[k, 0]
-                    sxy = math.sqrt(max(0.0, 1.0 - nz * nz))
-                    nx = sxy * (c0 * pat[k, 1] - s0 * pat[k, 2])
-                    ny = sxy * (s0 * pat[k, 1] + c0 * pat[k, 2])
-                    tx, ty, tz, bx, by, bz = onb(nx, ny, nz)
-                    dx = pat[k, 3] * tx + pat[k, 4] * bx + pat[k, 5] * nx
-                    dy = pat[k, 3] * ty + pat[k, 4] * by + pat[k, 5] * ny
-                    dz = pat[k, 3] * tz + pat[k, 4] * bz + pat[k, 5] * nz
+                    nx, ny, nz = _pattern_normal(pat, k, zt, zb, c0, s0)
+                    dx, dy, dz = _to_world(pat[k, 3], pat[k, 4], pat[k, 5], nx, ny, nz)
                     ox = r * nx
                     oy = r * ny
                     oz = r * nz
@@ -242,10 +255,7 @@ def di_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, 
                 s0 = math.sin(TWO_PI * j / w)
                 total = 0.0
                 for k in range(samples):
-                    nz = zt + (zb - zt) * pat[k, 0]
-                    sxy = math.sqrt(max(0.0, 1.0 - nz * nz))
-                    nx = sxy * (c0 * pat[k, 1] - s0 * pat[k, 2])
-                    ny = sxy * (s0 * pat[k, 1] + c0 * pat[k, 2])
+                    nx, ny, nz = _pattern_normal(pat, k, zt, zb, c0, s0)
                     lx = pat[k, 3]
                     ly = pat[k, 4]
                     lz = pat[k, 5]
@@ -272,10 +282,7 @@ def di_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, 
                             lx = bdir[d - 1, k, 0]
                             ly = bdir[d - 1, k, 1]
                             lz = bdir[d - 1, k, 2]
-                        tx, ty, tz, bx, by, bz = onb(nx, ny, nz)
-                        dx = lx * tx + ly * bx + lz * nx
-                        dy = lx * ty + ly * by + lz * ny
-                        dz = lx * tz + ly * bz + lz * nz
+                        dx, dy, dz = _to_world(lx, ly, lz, nx, ny, nz)
                         nrays += 1
                         if d == bounces:
                             # The last ray only has to tell sky from not-sky: any hit will do
