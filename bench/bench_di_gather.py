@@ -1,0 +1,194 @@
+"""Experiment: diffuse interreflection as a texture-space gather over a (B-1)-bounce bake.
+
+Usage::
+
+    .venv/bin/python bench/bench_di_gather.py [--block 90,90,64] [--pass1 8] [--pass2 24,32]
+
+Not (yet) a luxel estimator: a measured proposal for the bake issue's DI speed target.
+``luxel.bake`` path-traces every sample to ``bounces`` reflections (~3.5 rays per sample at 3
+bounces). With T_k the k-bounce texture (T = E / (pi L_sky)), the B-bounce irradiance obeys
+
+    T_B(x) = sky(x) + albedo * E_w[ T_{B-1}(y(x, w)) ]
+
+(y: the first point hit from x along the cosine-weighted direction w; sky(x): the escaping
+fraction), so B bounces can be had from *one* nearest-hit ray per sample plus a bilinear
+lookup in a (B-1)-bounce bake made first, with far fewer samples (pass 1). The lookup is the
+renderer's (``render._plt.texcoord`` / ``_taps``); its bias is the 16x16 interpolation of
+T_{B-1} at y.
+
+Prints, on a random subset of 300 particles of ``cracked_block(*block)`` and against the
+same 1024-sample path-traced reference as bench_bake.py (another seed): the RMSE of the
+49-iid bar, of the path tracer at 40 samples, and of the gather for each (pass-1, pass-2)
+sample count (mean of 3 pass-2 seeds); then the time of each part on 8 chunks of 512
+particles spread through the 0.5M block, scaled to the frame. Sky only, 3 bounces, albedo
+0.8, 16x16, 2 threads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+import numba
+import numpy as np
+
+sys.path.insert(0, __file__.rsplit("/", 1)[0])
+from _common import commit, machine, table  # noqa: E402
+
+import luxel  # noqa: E402
+from luxel import accel  # noqa: E402
+from luxel._rng import hash_key  # noqa: E402
+from luxel._sphere import row_z_bounds  # noqa: E402
+from luxel.bake import DiffuseInterreflection, _table, bake_chunk, neighbours_for  # noqa: E402
+from luxel.bake._kernels import (_m_bits, _nearest, _pattern, _pattern_normal,  # noqa: E402
+                                 _to_world)
+from luxel.config import pjit  # noqa: E402
+from luxel.render._plt import _taps, texcoord  # noqa: E402
+from luxel.scene import examples  # noqa: E402
+
+RES = 16
+BOUNCES = 3
+ALBEDO = 0.8
+
+
+@pjit
+def gather(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, idx, h, w, samples, seed,
+           table_, albedo, t_prev, out, nrays):
+    """T of particles ``idx`` into ``out`` (len(idx), h, w): per sample one nearest-hit ray
+    from a point of the texel (the bake's sample pattern); sky when it escapes, else
+    albedo x bilinear(t_prev of the sphere hit, at the hit point); 0 when buried."""
+    centers = acc.centers
+    radii = acc.radii
+    mb = _m_bits(samples)
+    for pi in numba.prange(idx.shape[0]):
+        p = idx[pi]
+        pat = _pattern(table_, hash_key(seed, p, 0, 0), samples, 0, mb, w)
+        r0 = np.float64(radii[p])
+        for i in range(h):
+            zt, zb = row_z_bounds(i, h, 0)
+            for j in range(w):
+                c0 = math.cos(2.0 * math.pi * j / w)
+                s0 = math.sin(2.0 * math.pi * j / w)
+                tot = 0.0
+                for k in range(samples):
+                    nx, ny, nz = _pattern_normal(pat, k, zt, zb, c0, s0)
+                    dx, dy, dz = _to_world(pat[k, 3], pat[k, 4], pat[k, 5], nx, ny, nz)
+                    ox = r0 * nx
+                    oy = r0 * ny
+                    oz = r0 * nz
+                    nrays[pi] += 1
+                    hit, th = _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, p,
+                                       ox, oy, oz, dx, dy, dz)
+                    if hit < 0:
+                        tot += 1.0
+                        continue
+                    hx = np.float64(centers[p, 0]) - np.float64(centers[hit, 0]) + ox
+                    hy = np.float64(centers[p, 1]) - np.float64(centers[hit, 1]) + oy
+                    hz = np.float64(centers[p, 2]) - np.float64(centers[hit, 2]) + oz
+                    hr = np.float64(radii[hit])
+                    if hx * hx + hy * hy + hz * hz < hr * hr:
+                        continue  # the origin is inside an overlapping sphere: buried
+                    hx += th * dx
+                    hy += th * dy
+                    hz += th * dz
+                    row, col = texcoord(hx, hy, hz, h, w, 0)
+                    o00, o01, o10, o11, w00, w01, w10, w11 = _taps(row, col, h, w)
+                    t = t_prev[hit]
+                    tot += albedo * (w00 * t[o00 // w, o00 % w] + w01 * t[o01 // w, o01 % w]
+                                     + w10 * t[o10 // w, o10 % w] + w11 * t[o11 // w, o11 % w])
+                out[pi, i, j] = tot / samples
+
+
+def run_gather(acc, nb, idx, samples, seed, t_prev):
+    out = np.zeros((len(idx), RES, RES))
+    nrays = np.zeros(len(idx), np.int64)
+    gather(acc, nb.start, nb.items, nb.dx, nb.dy, nb.dz, nb.r, nb.complete, nb.reach,
+           np.asarray(idx, np.int64), RES, RES, samples, seed, _table(samples), ALBEDO, t_prev,
+           out, nrays)
+    return out, int(nrays.sum())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--block", default="90,90,64")
+    ap.add_argument("--pass1", default="8", help="pass-1 sample counts, comma separated")
+    ap.add_argument("--pass2", default="24,32", help="pass-2 sample counts, comma separated")
+    ap.add_argument("--no-timing", action="store_true")
+    a = ap.parse_args()
+    dims = tuple(int(x) for x in a.block.split(","))
+    f = examples.cracked_block(*dims)[0]
+    n = len(f)
+    acc = accel.build(f)
+    full = DiffuseInterreflection(bounces=BOUNCES, albedo=ALBEDO)
+    prev = DiffuseInterreflection(bounces=BOUNCES - 1, albedo=ALBEDO)
+    nb = neighbours_for(acc, full)
+    print(f"# bench_di_gather — {time.strftime('%Y-%m-%d')} — commit {commit()}")
+    print(f"# machine: {machine()}; cracked_block{dims}, {n} particles, DI {BOUNCES} bounces, "
+          f"albedo {ALBEDO}, sky only, {RES}x{RES}, {luxel.config.get_threads()} threads")
+    idx = np.sort(np.random.default_rng(5).choice(n, 300, replace=False))
+
+    def subset(model, samples, seed, sampler="sobol"):
+        return np.concatenate([bake_chunk(acc, model, int(p), int(p) + 1, RES, samples, seed,
+                                          "latlong", sampler, nb)[0] for p in idx])
+
+    ref = subset(full, 1024, 7777)
+
+    def rmse(t):
+        return float(np.sqrt(np.mean((t - ref) ** 2)))
+
+    rows = [["49 iid samples per texel (the bar)", "-", "-",
+             f"{np.mean([rmse(subset(full, 49, s, 'random')) for s in (1, 2, 3)]):.5f}"],
+            ["path traced, 40 samples (luxel.bake)", "-", "-",
+             f"{np.mean([rmse(subset(full, 40, s)) for s in (1, 2, 3)]):.5f}"]]
+    for s1 in (int(x) for x in a.pass1.split(",")):
+        t0 = time.perf_counter()
+        t_prev = luxel.bake(f, prev, resolution=RES, samples=s1, seed=11, progress=False).textures
+        t1 = time.perf_counter() - t0
+        for s2 in (int(x) for x in a.pass2.split(",")):
+            e = [rmse(run_gather(acc, nb, idx, s2, s, t_prev)[0]) for s in (1, 2, 3)]
+            rows.append([f"gather (pass 1 took {t1:.0f} s for all {n})", str(s1), str(s2),
+                         f"{np.mean(e):.5f}"])
+    print(table(["estimator", "pass-1 samples", "pass-2 samples", "RMSE vs reference"], rows))
+    if a.no_timing:
+        return
+
+    big = examples.cracked_block(90, 90, 64)[0]
+    nbig = len(big)
+    acc = accel.build(big)
+    nb = neighbours_for(acc, full)
+    ch = 512
+    starts = np.linspace(0, nbig - ch, 8).astype(int)
+    t_prev = np.full((nbig, RES, RES), 0.5, np.float32)  # cost does not depend on the values
+
+    def pt(model, samples):
+        return sum(bake_chunk(acc, model, int(s), int(s) + ch, RES, samples, 0,
+                              neighbours=nb)[1] for s in starts)
+
+    def ga(samples):
+        return sum(run_gather(acc, nb, np.arange(s, s + ch), samples, 1, t_prev)[1]
+                   for s in starts)
+
+    pt(full, 2)
+    ga(2)
+    texels = 8 * ch * RES * RES
+    rows = []
+    jobs = [("path traced, 3 bounces, 40 samples", lambda: pt(full, 40))]
+    jobs += [(f"pass 1: 2 bounces, {s1} samples", lambda s1=s1: pt(prev, s1))
+             for s1 in (int(x) for x in a.pass1.split(","))]
+    jobs += [(f"pass 2: 1 ray, {s2} samples", lambda s2=s2: ga(s2))
+             for s2 in (int(x) for x in a.pass2.split(","))]
+    for name, fn in jobs:
+        best = math.inf
+        for _ in range(2):
+            t0 = time.perf_counter()
+            rays = fn()
+            best = min(best, time.perf_counter() - t0)
+        rows.append([name, f"{rays / texels:.1f}", f"{best:.2f}", f"{best * nbig / (8 * ch):.0f}"])
+    print(f"\n# time on 8 chunks of {ch} particles of cracked_block(90, 90, 64), best of 2")
+    print(table(["part", "rays per texel", "s", "0.5M frame, s (scaled)"], rows))
+
+
+if __name__ == "__main__":
+    main()
