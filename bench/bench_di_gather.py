@@ -21,7 +21,8 @@ same 1024-sample path-traced reference as bench_bake.py (another seed): the RMSE
 49-iid bar, of the path tracer at 40 samples, and of the gather for each (pass-1, pass-2)
 sample count (mean of 3 pass-2 seeds); then the time of each part on 8 chunks of 512
 particles spread through the 0.5M block, scaled to the frame. Sky only, 3 bounces, albedo
-0.8, 16x16, 2 threads.
+0.8, 16x16, 2 threads; ``--sun`` adds a directional light (then the lookup also carries
+the sun-lit part of T_{B-1}, with its shadow edges blurred by the 16x16 texels).
 """
 
 from __future__ import annotations
@@ -42,8 +43,9 @@ from luxel import accel  # noqa: E402
 from luxel._rng import hash_key  # noqa: E402
 from luxel._sphere import row_z_bounds  # noqa: E402
 from luxel.bake import DiffuseInterreflection, _table, bake_chunk, neighbours_for  # noqa: E402
-from luxel.bake._kernels import (_m_bits, _nearest, _pattern, _pattern_normal,  # noqa: E402
-                                 _to_world)
+from luxel.accel import any_hit  # noqa: E402
+from luxel.bake._kernels import (_m_bits, _nb_blocked, _nearest, _pattern,  # noqa: E402
+                                 _pattern_normal, _to_world)
 from luxel.config import pjit  # noqa: E402
 from luxel.render._plt import _taps, texcoord  # noqa: E402
 from luxel.scene import examples  # noqa: E402
@@ -55,10 +57,12 @@ ALBEDO = 0.8
 
 @pjit
 def gather(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, idx, h, w, samples, seed,
-           table_, albedo, t_prev, out, nrays):
+           table_, albedo, sky_term, sun, sun_term, t_prev, out, nrays):
     """T of particles ``idx`` into ``out`` (len(idx), h, w): per sample one nearest-hit ray
-    from a point of the texel (the bake's sample pattern); sky when it escapes, else
-    albedo x bilinear(t_prev of the sphere hit, at the hit point); 0 when buried."""
+    from a point of the texel (the bake's sample pattern); ``sky_term`` when it escapes, else
+    albedo x bilinear(t_prev of the sphere hit, at the hit point); 0 when buried. With
+    ``sun_term`` > 0, a shadow ray towards ``sun`` from the same point adds
+    sun_term * max(n.s, 0) when unblocked."""
     centers = acc.centers
     radii = acc.radii
     mb = _m_bits(samples)
@@ -78,11 +82,22 @@ def gather(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, idx, h, w, samples
                     ox = r0 * nx
                     oy = r0 * ny
                     oz = r0 * nz
+                    if sun_term > 0.0:
+                        ndots = nx * sun[0] + ny * sun[1] + nz * sun[2]
+                        if ndots > 0.0:
+                            nrays[pi] += 1
+                            if not _nb_blocked(ndx, ndy, ndz, nr, nbs[p], nbs[p + 1], ox, oy,
+                                               oz, sun[0], sun[1], sun[2], math.inf):
+                                if not any_hit(acc, np.float64(centers[p, 0]) + ox,
+                                               np.float64(centers[p, 1]) + oy,
+                                               np.float64(centers[p, 2]) + oz,
+                                               sun[0], sun[1], sun[2], math.inf, p):
+                                    tot += sun_term * ndots
                     nrays[pi] += 1
                     hit, th = _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, p,
                                        ox, oy, oz, dx, dy, dz)
                     if hit < 0:
-                        tot += 1.0
+                        tot += sky_term
                         continue
                     hx = np.float64(centers[p, 0]) - np.float64(centers[hit, 0]) + ox
                     hy = np.float64(centers[p, 1]) - np.float64(centers[hit, 1]) + oy
@@ -101,12 +116,14 @@ def gather(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, idx, h, w, samples
                 out[pi, i, j] = tot / samples
 
 
-def run_gather(acc, nb, idx, samples, seed, t_prev):
+def run_gather(acc, nb, idx, samples, seed, t_prev, model):
     out = np.zeros((len(idx), RES, RES))
     nrays = np.zeros(len(idx), np.int64)
+    sun = np.asarray(model.sun.direction if model.sun else (0.0, 0.0, 1.0), np.float64)
+    sun_term = model.sun.irradiance / (math.pi * model.l_ref) if model.sun else 0.0
     gather(acc, nb.start, nb.items, nb.dx, nb.dy, nb.dz, nb.r, nb.complete, nb.reach,
-           np.asarray(idx, np.int64), RES, RES, samples, seed, _table(samples), ALBEDO, t_prev,
-           out, nrays)
+           np.asarray(idx, np.int64), RES, RES, samples, seed, _table(samples), ALBEDO,
+           model.sky / model.l_ref, sun, sun_term, t_prev, out, nrays)
     return out, int(nrays.sum())
 
 
@@ -115,18 +132,23 @@ def main() -> None:
     ap.add_argument("--block", default="90,90,64")
     ap.add_argument("--pass1", default="8", help="pass-1 sample counts, comma separated")
     ap.add_argument("--pass2", default="24,32", help="pass-2 sample counts, comma separated")
+    ap.add_argument("--sun", default=None, help="X,Y,Z:E — add a sun (as luxel bake --sun)")
     ap.add_argument("--no-timing", action="store_true")
     a = ap.parse_args()
     dims = tuple(int(x) for x in a.block.split(","))
     f = examples.cracked_block(*dims)[0]
     n = len(f)
     acc = accel.build(f)
-    full = DiffuseInterreflection(bounces=BOUNCES, albedo=ALBEDO)
-    prev = DiffuseInterreflection(bounces=BOUNCES - 1, albedo=ALBEDO)
+    sun = None
+    if a.sun:
+        d, e = a.sun.split(":")
+        sun = luxel.Sun(tuple(float(x) for x in d.split(",")), float(e))
+    full = DiffuseInterreflection(bounces=BOUNCES, albedo=ALBEDO, sun=sun)
+    prev = DiffuseInterreflection(bounces=BOUNCES - 1, albedo=ALBEDO, sun=sun)
     nb = neighbours_for(acc, full)
     print(f"# bench_di_gather — {time.strftime('%Y-%m-%d')} — commit {commit()}")
     print(f"# machine: {machine()}; cracked_block{dims}, {n} particles, DI {BOUNCES} bounces, "
-          f"albedo {ALBEDO}, sky only, {RES}x{RES}, {luxel.config.get_threads()} threads")
+          f"albedo {ALBEDO}, sky{' + ' + str(sun) if sun else ' only'}, {RES}x{RES}, {luxel.config.get_threads()} threads")
     idx = np.sort(np.random.default_rng(5).choice(n, 300, replace=False))
 
     def subset(model, samples, seed, sampler="sobol"):
@@ -147,7 +169,7 @@ def main() -> None:
         t_prev = luxel.bake(f, prev, resolution=RES, samples=s1, seed=11, progress=False).textures
         t1 = time.perf_counter() - t0
         for s2 in (int(x) for x in a.pass2.split(",")):
-            e = [rmse(run_gather(acc, nb, idx, s2, s, t_prev)[0]) for s in (1, 2, 3)]
+            e = [rmse(run_gather(acc, nb, idx, s2, s, t_prev, full)[0]) for s in (1, 2, 3)]
             rows.append([f"gather (pass 1 took {t1:.0f} s for all {n})", str(s1), str(s2),
                          f"{np.mean(e):.5f}"])
     print(table(["estimator", "pass-1 samples", "pass-2 samples", "RMSE vs reference"], rows))
@@ -167,7 +189,7 @@ def main() -> None:
                               neighbours=nb)[1] for s in starts)
 
     def ga(samples):
-        return sum(run_gather(acc, nb, np.arange(s, s + ch), samples, 1, t_prev)[1]
+        return sum(run_gather(acc, nb, np.arange(s, s + ch), samples, 1, t_prev, full)[1]
                    for s in starts)
 
     pt(full, 2)
