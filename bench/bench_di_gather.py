@@ -148,7 +148,8 @@ def main() -> None:
     nb = neighbours_for(acc, full)
     print(f"# bench_di_gather — {time.strftime('%Y-%m-%d')} — commit {commit()}")
     print(f"# machine: {machine()}; cracked_block{dims}, {n} particles, DI {BOUNCES} bounces, "
-          f"albedo {ALBEDO}, sky{' + ' + str(sun) if sun else ' only'}, {RES}x{RES}, {luxel.config.get_threads()} threads")
+          f"albedo {ALBEDO}, sky{' + ' + str(sun) if sun else ' only'}, {RES}x{RES}, "
+          f"{luxel.config.get_threads()} threads")
     idx = np.sort(np.random.default_rng(5).choice(n, 300, replace=False))
 
     def subset(model, samples, seed, sampler="sobol"):
