@@ -73,3 +73,14 @@ def test_all_black_rejected_by_vq_and_pca():
         pca(z, k=2)
     with pytest.raises(CompressError):  # fewer non-zero textures than k
         pca(np.concatenate([z, good[:3]]), k=5)
+
+
+def test_vq_ratio_beyond_the_distinct_textures_names_the_ratio_that_works():
+    # Mostly-black bakes have few distinct textures: the error says which ratio would do,
+    # and that ratio does.
+    t = np.zeros((20, 4, 4), np.float32)
+    t[:5] = np.random.default_rng(0).random((5, 4, 4)) + 0.1
+    with pytest.raises(CompressError, match=r"distinct textures 6: ask for size <= 6 or a "
+                                            r"ratio >= 3.4"):
+        vq(t, ratio=2)
+    assert vq(t, ratio=3.4).size == 6

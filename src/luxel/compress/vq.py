@@ -11,6 +11,8 @@ get codeword 0, an exact zero, whenever there are any.
 
 from __future__ import annotations
 
+import math
+
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -186,8 +188,12 @@ def vq(textures: np.ndarray, size: int | None = None, ratio: float | None = None
             raise CompressError("size must be >= 2 when there are black textures "
                                 "(codeword 0 is reserved for them)")
         if Kn > U:
+            d = U + int(has_zero)
+            # Mostly-black bakes (AO: over half the textures) have few distinct textures.
             raise CompressError(f"codebook size {K} exceeds the number of distinct "
-                                f"textures {U + int(has_zero)}")
+                                f"textures {d}: ask for size <= {d} or a ratio >= "
+                                f"{math.ceil(N / d * 10) / 10:g} ({d} codewords already "
+                                "reproduce them exactly)")
     D = flat.shape[1]
     max_sse = np.inf if max_distortion is None else float(max_distortion) * N * D
     w = cnt.astype(np.float64)
