@@ -98,3 +98,19 @@ def test_errors_store(tmp_path, capsys):
     assert _run(["compress", p, "--pca", "4"]) == 1
     err = capsys.readouterr().err
     assert err.strip() == f"luxel: error: {p}: no frame has PLTs; run `luxel bake` first"
+
+
+def test_a_rebake_within_the_same_second_still_marks_reps_stale(store, capsys, monkeypatch):
+    # Bake timestamps have one-second resolution; the bake_id tells two bakes apart.
+    import luxel.store._bake as sb
+
+    monkeypatch.setattr(sb, "now", lambda: "2026-12-15T12:00:00+00:00")
+    bake_to_store(ls.open(store, "r+"), AmbientOcclusion(), 16, 3, 0, progress=False,
+                  chunk_size=128, force=True)
+    assert _run(["compress", store, "--pca", "4", "--no-cull", "-q"]) == 0
+    assert _run(["info", store]) == 0
+    assert "stale" not in capsys.readouterr().out
+    bake_to_store(ls.open(store, "r+"), AmbientOcclusion(), 16, 4, 0, progress=False,
+                  chunk_size=128, force=True)
+    assert _run(["info", store]) == 0
+    assert capsys.readouterr().out.count("stale: the PLTs were re-baked") == 1

@@ -85,6 +85,17 @@ def _store_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _same_bake(src: dict, status: dict | None) -> bool:
+    """Was a representation made from the PLTs described by ``status``? By ``bake_id`` (stores
+    since 2026-12-15), else by the bake's creation time (one-second resolution)."""
+    if status is None:
+        return False
+    a, b = src.get("bake_id"), status.get("bake_id")
+    if a is not None or b is not None:
+        return a == b
+    return src.get("created") == status.get("created")
+
+
 def _rep_line(rep: dict, status: dict | None) -> str:
     """One line about a stored representation: size, error, and whether it is stale."""
     m = rep.get("metrics") or {}
@@ -96,6 +107,6 @@ def _rep_line(rep: dict, status: dict | None) -> str:
         text = "no metrics"
     text += f", {rep.get('bytes', 0) / 2**10:.0f} KiB on disk"
     src = p.get("plts")
-    if isinstance(src, dict) and (status is None or src.get("created") != status.get("created")):
+    if isinstance(src, dict) and not _same_bake(src, status):
         text += "; stale: the PLTs were re-baked since (run luxel compress again)"
     return text

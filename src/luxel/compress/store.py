@@ -215,8 +215,8 @@ def compress_store(store_or_path: "Store | str | os.PathLike[str]",
             s = status[k]
             textures, bake_params = st.plts(k)
             source = {"params": bake_params, "created": s.get("created"),
-                      "finished": s.get("finished"), "dtype": s["dtype"],
-                      "scale": s.get("scale")}
+                      "finished": s.get("finished"), "bake_id": s.get("bake_id"),
+                      "dtype": s["dtype"], "scale": s.get("scale")}
             todo = []
             for kind in plan:
                 if bar is not None:

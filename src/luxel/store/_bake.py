@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import uuid
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -203,8 +204,11 @@ def begin_bake(store: "Store", frame: int, params: Mapping[str, Any], *, n: int,
             what = f"{model} bake" if model else "a bake"
             raise StoreError(f"{where}: store has {what} with {has}; you asked {asked}; "
                              "use --force to discard it")
+    # bake_id tells one bake from the next: timestamps have one-second resolution, and a
+    # re-bake within the same second left compressed representations looking current.
     attrs = dict(key, n_chunks=-(-int(n) // int(chunk_size)), complete=False,
-                 luxel_version=luxel_version(), created=now(), finished=None)
+                 luxel_version=luxel_version(), created=now(), finished=None,
+                 bake_id=uuid.uuid4().hex)
     fd = store.frame_dir(k)
     tmp = _fs.tmp_name(_fs.TMP, PLTS)
     try:

@@ -228,7 +228,8 @@ class Source:
             ks = range(self.n_frames) if k is None else [k]
             for j in ks:
                 st = self.store.plt_status(j)
-                parts.append(None if st is None else (st.get("created"), st.get("finished")))
+                parts.append(None if st is None else (st.get("created"), st.get("finished"),
+                                                      st.get("bake_id")))
                 for name in self.store.reps(j):
                     parts.append((name, self._rep_created(j, name)))
         else:
