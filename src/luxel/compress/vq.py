@@ -12,7 +12,6 @@ get codeword 0, an exact zero, whenever there are any.
 from __future__ import annotations
 
 import math
-
 import time
 from dataclasses import dataclass, field
 from typing import Any

@@ -235,6 +235,26 @@ def _axis_order(e, n):
     return out
 
 
+@njit(inline="always")
+def _bin_part(b, ox, oy, oz, rect, band, p, np_, counts, items, fill, filling):
+    """Walk part p's slabs of bricks in order: count them per band, or (``filling``) write
+    them to their band's slots in ``items``."""
+    nx, ny, nz = b.dims[0], b.dims[1], b.dims[2]
+    for a in range(p * nz // np_, (p + 1) * nz // np_):
+        for bb in range(ny):
+            base = nx * (oy[bb] + ny * oz[a])
+            for cc in range(nx):
+                c = ox[cc] + base
+                if rect[c, 0] > rect[c, 1] or rect[c, 2] > rect[c, 3]:
+                    continue
+                for q in range(rect[c, 2] // band, rect[c, 3] // band + 1):
+                    if filling:
+                        items[fill[p, q]] = c
+                        fill[p, q] += 1
+                    else:
+                        counts[p, q] += 1
+
+
 @pjit
 def _bin_bricks(b, raster, rect, band, nbands, parts):
     """Per band, the bricks touching it, in front-to-back order: (bstart (nbands+1,), items).
@@ -251,18 +271,11 @@ def _bin_bricks(b, raster, rect, band, nbands, parts):
     oz = _axis_order(int(math.floor((raster[2] - b.lo[2]) * inv)), nz)
     np_ = min(parts, nz)
     counts = np.zeros((np_, nbands), np.int64)
-    for p in numba.prange(np_):
-        for a in range(p * nz // np_, (p + 1) * nz // np_):
-            for bb in range(ny):
-                base = nx * (oy[bb] + ny * oz[a])
-                for cc in range(nx):
-                    c = ox[cc] + base
-                    if rect[c, 0] > rect[c, 1] or rect[c, 2] > rect[c, 3]:
-                        continue
-                    for q in range(rect[c, 2] // band, rect[c, 3] // band + 1):
-                        counts[p, q] += 1
-    bstart = np.zeros(nbands + 1, np.int64)
     fill = np.empty((np_, nbands), np.int64)
+    none = np.empty(0, np.int64)
+    for p in numba.prange(np_):
+        _bin_part(b, ox, oy, oz, rect, band, p, np_, counts, none, fill, False)
+    bstart = np.zeros(nbands + 1, np.int64)
     run = 0
     for q in range(nbands):
         bstart[q] = run
@@ -272,16 +285,7 @@ def _bin_bricks(b, raster, rect, band, nbands, parts):
     bstart[nbands] = run
     items = np.empty(run, np.int64)
     for p in numba.prange(np_):
-        for a in range(p * nz // np_, (p + 1) * nz // np_):
-            for bb in range(ny):
-                base = nx * (oy[bb] + ny * oz[a])
-                for cc in range(nx):
-                    c = ox[cc] + base
-                    if rect[c, 0] > rect[c, 1] or rect[c, 2] > rect[c, 3]:
-                        continue
-                    for q in range(rect[c, 2] // band, rect[c, 3] // band + 1):
-                        items[fill[p, q]] = c
-                        fill[p, q] += 1
+        _bin_part(b, ox, oy, oz, rect, band, p, np_, counts, items, fill, True)
     return bstart, items
 
 
