@@ -8,13 +8,16 @@ Scene ``cracked_block(90, 90, 64)`` (~0.5M particles, the size of the paper's Bu
 set), 16x16 textures, default sample counts.
 
 * Quality: on a random subset of particles, the RMSE of the textures against a reference
-  baked with 1024 samples per texel (another seed), next to the RMSE of 49 independent
-  uniformly random samples per texel (``sampler="random"``, the bar to meet).
+  path-traced with 1024 samples per texel (another seed), next to the RMSE of 49 independent
+  uniformly random samples per texel (``sampler="random"``, the bar to meet); each the mean
+  over three seeds. DI rows: the default estimator (the gather: its pre-pass is baked over the
+  whole frame for each seed, then the final pass on the subset) and the path tracer.
 * Speed: a full-frame time is measured on ``--chunks`` chunks of 4096 particles spread
   evenly through the block (interior, faces and crack in proportion) and scaled to the whole
-  frame; ``--full-ao`` also bakes the whole frame with AO end to end. Rays per second per
-  core, the 1 -> 2 thread scaling and the peak resident memory are reported; the ~1M block
-  (110, 110, 84) is extrapolated the same way.
+  frame; the gather's pre-pass is timed on the whole frame (it is needed whole anyway) and
+  its final pass on the chunks. ``--full-ao`` also bakes the whole frame with AO end to end.
+  Rays per second per core, the 1 -> 2 thread scaling and the peak resident memory are
+  reported; the ~1M block (110, 110, 84) is extrapolated the same way.
 """
 
 from __future__ import annotations
@@ -30,8 +33,9 @@ sys.path.insert(0, __file__.rsplit("/", 1)[0])
 from _common import commit, machine, table  # noqa: E402
 
 from luxel import accel  # noqa: E402
-from luxel.bake import (DEFAULT_SAMPLES, AmbientOcclusion, DiffuseInterreflection,  # noqa: E402
-                        bake_chunk, bake_frame, neighbours_for)
+from luxel.bake import (AmbientOcclusion, DiffuseInterreflection, _check,  # noqa: E402
+                        as_prepass, bake_chunk, bake_frame, gather_chunk_textures,
+                        neighbours_for, recipe_chunk)
 from luxel.config import max_threads, threads  # noqa: E402
 from luxel.scene import examples  # noqa: E402
 
@@ -43,25 +47,51 @@ def subset_textures(acc, nb, model, idx, samples, seed, sampler="sobol"):
                                       "latlong", sampler, nb)[0] for p in idx])
 
 
-def quality(acc, nb, model, idx, samples, seeds=(1, 2, 3)):
-    """(RMSE of ours, RMSE of the 49-iid bar), each the mean over ``seeds``: a bar estimated
-    from one draw on a few hundred particles moves by ~10% with the draw (docs/bake.md)."""
+def prepass(acc, nb, recipe, n, chunk=4096):
+    """The gather's pre-pass over the whole frame (as the bake reads it) and its seconds."""
+    pre = recipe.prepass()
+    prev = np.empty((n, RES, RES), np.float32)
+    t = time.perf_counter()
+    for s in range(0, n, chunk):
+        prev[s:s + chunk] = as_prepass(recipe_chunk(acc, pre, s, min(n, s + chunk), nb)[0])
+    return prev, time.perf_counter() - t
+
+
+def gather_subset(acc, nb, recipe, idx, prev):
+    return np.concatenate([gather_chunk_textures(acc, recipe.model, int(p), int(p) + 1, RES,
+                                                 recipe.samples, recipe.seed, prev,
+                                                 neighbours=nb)[0] for p in idx])
+
+
+def quality(acc, nb, model, idx, estimator=None, seeds=(1, 2, 3)):
+    """(RMSE of ours, RMSE of the 49-iid bar, pre-pass seconds or None, the last pre-pass),
+    RMSEs the mean over ``seeds``: a bar estimated from one draw on a few hundred particles
+    moves by ~10% with the draw (docs/bake.md)."""
     ref = subset_textures(acc, nb, model, idx, 1024, 7777)
     rmse = lambda t: float(np.sqrt(np.mean((t - ref) ** 2)))  # noqa: E731
-    ours = [rmse(subset_textures(acc, nb, model, idx, samples, s)) for s in seeds]
+    ours, t_pre, prev = [], [], None
+    for s in seeds:
+        r = _check(model, RES, None, s, "latlong", "sobol", estimator)
+        if r.gathers:
+            prev, dt = prepass(acc, nb, r, len(acc.radii))
+            t_pre.append(dt)
+            ours.append(rmse(gather_subset(acc, nb, r, idx, prev)))
+        else:
+            ours.append(rmse(subset_textures(acc, nb, model, idx, r.samples, s)))
     bar = [rmse(subset_textures(acc, nb, model, idx, 49, s, "random")) for s in seeds]
-    return float(np.mean(ours)), float(np.mean(bar))
+    return float(np.mean(ours)), float(np.mean(bar)), (min(t_pre) if t_pre else None), prev
 
 
-def chunk_rate(acc, nb, model, n, samples, nchunks, nthreads, chunk=4096):
-    """(seconds per particle, rays per second) over nchunks evenly spread chunks."""
+def chunk_rate(acc, nb, recipe, n, nchunks, nthreads, prev=None, chunk=4096):
+    """(seconds per particle, rays per second) of the recipe's final pass over nchunks
+    evenly spread chunks."""
     starts = np.linspace(0, n - chunk, nchunks).astype(int)
-    bake_chunk(acc, model, 0, 8, RES, samples, 0, neighbours=nb)  # compiled
+    recipe_chunk(acc, recipe, 0, 8, nb, prev)  # compiled
     rays = 0
     with threads(nthreads):
         t = time.perf_counter()
         for s in starts:
-            _, r = bake_chunk(acc, model, int(s), int(s) + chunk, RES, samples, 0, neighbours=nb)
+            _, r = recipe_chunk(acc, recipe, int(s), int(s) + chunk, nb, prev)
             rays += r
         dt = time.perf_counter() - t
     return dt / (nchunks * chunk), rays / dt
@@ -73,46 +103,58 @@ def main() -> None:
     ap.add_argument("--subset", type=int, default=300)
     ap.add_argument("--full-ao", action="store_true")
     ap.add_argument("--quality-only", action="store_true", help="skip the speed measurements")
+    ap.add_argument("--di-only", action="store_true", help="skip the AO row")
+    ap.add_argument("--block", default="90,90,64", help="cracked_block dimensions (smoke runs)")
     args = ap.parse_args()
     nt = max_threads()
     print(f"# bench_bake — {time.strftime('%Y-%m-%d')} — commit {commit()}")
     print(f"# machine: {machine()}")
-    f = examples.cracked_block(90, 90, 64)[0]
+    dims = tuple(int(x) for x in args.block.split(","))
+    f = examples.cracked_block(*dims)[0]
     n = len(f)
     t = time.perf_counter()
     acc = accel.build(f)
     nbs = {m: neighbours_for(acc, m) for m in (AmbientOcclusion(), DiffuseInterreflection())}
     setup = time.perf_counter() - t
     n1m = len(examples.cracked_block(110, 110, 84)[0])
-    print(f"# cracked_block(90,90,64): {n} particles, {RES}x{RES}; grid + neighbour lists "
+    print(f"# cracked_block{dims}: {n} particles, {RES}x{RES}; grid + neighbour lists "
           f"{setup:.1f} s; {nt} threads")
     rng = np.random.default_rng(0)
     idx = np.sort(rng.choice(n, args.subset, replace=False))
     rows = []
-    models = [("AO", AmbientOcclusion()), ("DI 3 bounces, sky", DiffuseInterreflection(3, 0.8))]
-    for name, model in models:
-        s = DEFAULT_SAMPLES[model.name]
+    models = [("AO", AmbientOcclusion(), None),
+              ("DI 3 bounces, sky (gather)", DiffuseInterreflection(3, 0.8), "gather"),
+              ("DI 3 bounces, sky (path)", DiffuseInterreflection(3, 0.8), "path")]
+    for name, model, est in models:
+        if args.di_only and model.name == "ao":
+            continue
+        r = _check(model, RES, None, 0, "latlong", "sobol", est)
+        s = f"{r.prepass_samples} + {r.samples}" if r.gathers else str(r.samples)
         nb = nbs[model]
-        q, qbar = quality(acc, nb, model, idx, s)
+        q, qbar, t_pre, prev = quality(acc, nb, model, idx, est)
         if args.quality_only:
             rows.append([name, s, f"{q:.4f}", f"{qbar:.4f}", "yes" if q <= qbar else "NO"]
                         + ["-"] * 5)
             print(f"  {name} done", file=sys.stderr)
             continue
-        sp1, r1 = chunk_rate(acc, nb, model, n, s, max(2, args.chunks // 3), 1)
-        spn, rn = chunk_rate(acc, nb, model, n, s, args.chunks, nt)
+        sp1, r1 = chunk_rate(acc, nb, r, n, max(2, args.chunks // 3), 1, prev)
+        spn, rn = chunk_rate(acc, nb, r, n, args.chunks, nt, prev)
+        t05 = spn * n + (t_pre or 0.0)
+        t1m = spn * n1m + (t_pre or 0.0) * n1m / n
         rows.append([name, s, f"{q:.4f}", f"{qbar:.4f}", "yes" if q <= qbar else "NO",
-                     f"{spn * n:.0f}", f"{spn * n1m:.0f}", f"{r1 / 1e6:.1f}",
-                     f"{rn / 1e6 / nt:.1f}", f"{sp1 / spn:.2f}"])
+                     f"{t05:.0f}" + (f" ({t_pre:.0f} pre-pass)" if t_pre else ""),
+                     f"{t1m:.0f}", f"{r1 / 1e6:.1f}", f"{rn / 1e6 / nt:.1f}", f"{sp1 / spn:.2f}"])
         print(f"  {name} done", file=sys.stderr)
     print(table(["model", "samples", "RMSE", "RMSE 49 iid (bar)", "meets bar", "0.5M s (est.)",
                  "1M s (est.)", "Mrays/s 1T", f"Mrays/s/core {nt}T", "scaling"], rows))
+    print("# final-pass rates (the gather's pre-pass is timed on the whole frame at "
+          f"{nt} threads; the 1M estimate scales it by particle count)")
     if args.full_ao:
         model = AmbientOcclusion()
         t = time.perf_counter()
-        bake_frame(f, model, RES, DEFAULT_SAMPLES["ao"], 0, accel=acc, progress=True)
+        bake_frame(f, model, RES, None, 0, accel=acc, progress=True)
         dt = time.perf_counter() - t
-        print(f"# full AO bake, {n} particles, {DEFAULT_SAMPLES['ao']} samples: {dt:.0f} s "
+        print(f"# full AO bake, {n} particles, default samples: {dt:.0f} s "
               f"(measured end to end, acceleration structures included)")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     print(f"# peak resident memory: {peak:.2f} GiB")

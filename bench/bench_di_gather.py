@@ -4,17 +4,19 @@ Usage::
 
     .venv/bin/python bench/bench_di_gather.py [--block 90,90,64] [--pass1 8] [--pass2 24,32]
 
-Not (yet) a luxel estimator: a measured proposal for the bake issue's DI speed target.
-``luxel.bake`` path-traces every sample to ``bounces`` reflections (~3.5 rays per sample at 3
-bounces). With T_k the k-bounce texture (T = E / (pi L_sky)), the B-bounce irradiance obeys
+The sample-count sweep behind the gather estimator's defaults (``luxel.bake``'s
+``estimator="gather"``; it began here as a prototype). The path tracer follows every sample
+to ``bounces`` reflections (~3.5 rays per sample at 3 bounces). With T_k the k-bounce texture
+(T = E / (pi L_sky)), the B-bounce irradiance obeys
 
     T_B(x) = sky(x) + albedo * E_w[ T_{B-1}(y(x, w)) ]
 
 (y: the first point hit from x along the cosine-weighted direction w; sky(x): the escaping
 fraction), so B bounces can be had from *one* nearest-hit ray per sample plus a bilinear
-lookup in a (B-1)-bounce bake made first, with far fewer samples (pass 1). The lookup is the
-renderer's (``render._plt.texcoord`` / ``_taps``); its bias is the 16x16 interpolation of
-T_{B-1} at y.
+lookup in a (B-1)-bounce bake made first, with far fewer samples (pass 1, the pre-pass). The
+lookup is the renderer's (``_sphere.bilinear_taps``); its bias is the 16x16 interpolation of
+T_{B-1} at y. (Here pass 1 takes a fixed seed and pass 2 three seeds; the bake derives the
+pre-pass seed from its own.)
 
 Prints, on a random subset of 300 particles of ``cracked_block(*block)`` and against the
 same 1024-sample path-traced reference as bench_bake.py (another seed): the RMSE of the
@@ -32,7 +34,6 @@ import math
 import sys
 import time
 
-import numba
 import numpy as np
 
 sys.path.insert(0, __file__.rsplit("/", 1)[0])
@@ -40,14 +41,8 @@ from _common import commit, machine, table  # noqa: E402
 
 import luxel  # noqa: E402
 from luxel import accel  # noqa: E402
-from luxel._rng import hash_key  # noqa: E402
-from luxel._sphere import row_z_bounds  # noqa: E402
-from luxel.bake import DiffuseInterreflection, _table, bake_chunk, neighbours_for  # noqa: E402
-from luxel.accel import any_hit  # noqa: E402
-from luxel.bake._kernels import (_m_bits, _nb_blocked, _nearest, _pattern,  # noqa: E402
-                                 _pattern_normal, _to_world)
-from luxel.config import pjit  # noqa: E402
-from luxel.render._plt import _taps, texcoord  # noqa: E402
+from luxel.bake import (DiffuseInterreflection, as_prepass, bake_chunk,  # noqa: E402
+                        gather_chunk_textures, neighbours_for)
 from luxel.scene import examples  # noqa: E402
 
 RES = 16
@@ -55,76 +50,16 @@ BOUNCES = 3
 ALBEDO = 0.8
 
 
-@pjit
-def gather(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, idx, h, w, samples, seed,
-           table_, albedo, sky_term, sun, sun_term, t_prev, out, nrays):
-    """T of particles ``idx`` into ``out`` (len(idx), h, w): per sample one nearest-hit ray
-    from a point of the texel (the bake's sample pattern); ``sky_term`` when it escapes, else
-    albedo x bilinear(t_prev of the sphere hit, at the hit point); 0 when buried. With
-    ``sun_term`` > 0, a shadow ray towards ``sun`` from the same point adds
-    sun_term * max(n.s, 0) when unblocked."""
-    centers = acc.centers
-    radii = acc.radii
-    mb = _m_bits(samples)
-    for pi in numba.prange(idx.shape[0]):
-        p = idx[pi]
-        pat = _pattern(table_, hash_key(seed, p, 0, 0), samples, 0, mb, w)
-        r0 = np.float64(radii[p])
-        for i in range(h):
-            zt, zb = row_z_bounds(i, h, 0)
-            for j in range(w):
-                c0 = math.cos(2.0 * math.pi * j / w)
-                s0 = math.sin(2.0 * math.pi * j / w)
-                tot = 0.0
-                for k in range(samples):
-                    nx, ny, nz = _pattern_normal(pat, k, zt, zb, c0, s0)
-                    dx, dy, dz = _to_world(pat[k, 3], pat[k, 4], pat[k, 5], nx, ny, nz)
-                    ox = r0 * nx
-                    oy = r0 * ny
-                    oz = r0 * nz
-                    if sun_term > 0.0:
-                        ndots = nx * sun[0] + ny * sun[1] + nz * sun[2]
-                        if ndots > 0.0:
-                            nrays[pi] += 1
-                            if not _nb_blocked(ndx, ndy, ndz, nr, nbs[p], nbs[p + 1], ox, oy,
-                                               oz, sun[0], sun[1], sun[2], math.inf):
-                                if not any_hit(acc, np.float64(centers[p, 0]) + ox,
-                                               np.float64(centers[p, 1]) + oy,
-                                               np.float64(centers[p, 2]) + oz,
-                                               sun[0], sun[1], sun[2], math.inf, p):
-                                    tot += sun_term * ndots
-                    nrays[pi] += 1
-                    hit, th = _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, p,
-                                       ox, oy, oz, dx, dy, dz)
-                    if hit < 0:
-                        tot += sky_term
-                        continue
-                    hx = np.float64(centers[p, 0]) - np.float64(centers[hit, 0]) + ox
-                    hy = np.float64(centers[p, 1]) - np.float64(centers[hit, 1]) + oy
-                    hz = np.float64(centers[p, 2]) - np.float64(centers[hit, 2]) + oz
-                    hr = np.float64(radii[hit])
-                    if hx * hx + hy * hy + hz * hz < hr * hr:
-                        continue  # the origin is inside an overlapping sphere: buried
-                    hx += th * dx
-                    hy += th * dy
-                    hz += th * dz
-                    row, col = texcoord(hx, hy, hz, h, w, 0)
-                    o00, o01, o10, o11, w00, w01, w10, w11 = _taps(row, col, h, w)
-                    t = t_prev[hit]
-                    tot += albedo * (w00 * t[o00 // w, o00 % w] + w01 * t[o01 // w, o01 % w]
-                                     + w10 * t[o10 // w, o10 % w] + w11 * t[o11 // w, o11 % w])
-                out[pi, i, j] = tot / samples
-
-
 def run_gather(acc, nb, idx, samples, seed, t_prev, model):
-    out = np.zeros((len(idx), RES, RES))
-    nrays = np.zeros(len(idx), np.int64)
-    sun = np.asarray(model.sun.direction if model.sun else (0.0, 0.0, 1.0), np.float64)
-    sun_term = model.sun.irradiance / (math.pi * model.l_ref) if model.sun else 0.0
-    gather(acc, nb.start, nb.items, nb.dx, nb.dy, nb.dz, nb.r, nb.complete, nb.reach,
-           np.asarray(idx, np.int64), RES, RES, samples, seed, _table(samples), ALBEDO,
-           model.sky / model.l_ref, sun, sun_term, t_prev, out, nrays)
-    return out, int(nrays.sum())
+    """Final-pass textures of particles ``idx`` (the library kernel, one particle at a time)
+    and the rays traced."""
+    outs, rays = [], 0
+    for p in idx:
+        t, r = gather_chunk_textures(acc, model, int(p), int(p) + 1, RES, samples, seed, t_prev,
+                                     neighbours=nb)
+        outs.append(t)
+        rays += r
+    return np.concatenate(outs), rays
 
 
 def main() -> None:
@@ -167,7 +102,8 @@ def main() -> None:
              f"{np.mean([rmse(subset(full, 40, s)) for s in (1, 2, 3)]):.5f}"]]
     for s1 in (int(x) for x in a.pass1.split(",")):
         t0 = time.perf_counter()
-        t_prev = luxel.bake(f, prev, resolution=RES, samples=s1, seed=11, progress=False).textures
+        t_prev = as_prepass(luxel.bake(f, prev, resolution=RES, samples=s1, seed=11,
+                                       estimator="path", progress=False).textures)
         t1 = time.perf_counter() - t0
         for s2 in (int(x) for x in a.pass2.split(",")):
             e = [rmse(run_gather(acc, nb, idx, s2, s, t_prev, full)[0]) for s in (1, 2, 3)]
@@ -190,8 +126,8 @@ def main() -> None:
                               neighbours=nb)[1] for s in starts)
 
     def ga(samples):
-        return sum(run_gather(acc, nb, np.arange(s, s + ch), samples, 1, t_prev, full)[1]
-                   for s in starts)
+        return sum(gather_chunk_textures(acc, full, int(s), int(s) + ch, RES, samples, 1, t_prev,
+                                         neighbours=nb)[1] for s in starts)
 
     pt(full, 2)
     ga(2)

@@ -133,6 +133,14 @@ def render_plt(camera, centers, radii, colors, textures, param="latlong", backgr
     p = o.reshape(-1, 3)[fg] + t[fg, None] * d.reshape(-1, 3)[fg]
     n = (p - centers[i]) / radii[i, None]
     n /= np.linalg.norm(n, axis=1, keepdims=True)
+    val = bilinear_lookup(textures, i, n, param)
+    img[fg] = colors[i] * val[:, None]
+    return img.reshape(hh, ww, 3), idx.reshape(hh, ww)
+
+
+def bilinear_lookup(textures, i, n, param="latlong"):
+    """T of spheres ``i`` (M,) at unit normals ``n`` (M, 3): texture coordinates from
+    np.arccos / np.arctan2, bilinear between texel centres, wrapping in phi, clamping in theta."""
     th, tw = textures.shape[1:]
     if param == "latlong":
         row = np.arccos(np.clip(n[:, 2], -1, 1)) / np.pi * th
@@ -147,7 +155,43 @@ def render_plt(camera, centers, radii, colors, textures, param="latlong", backgr
     r0, r1 = np.clip(y0, 0, th - 1), np.clip(y0 + 1, 0, th - 1)
     c0, c1 = x0 % tw, (x0 + 1) % tw
     tex = np.asarray(textures, np.float64)
-    val = ((1 - fy) * (1 - fx) * tex[i, r0, c0] + (1 - fy) * fx * tex[i, r0, c1]
-           + fy * (1 - fx) * tex[i, r1, c0] + fy * fx * tex[i, r1, c1])
-    img[fg] = colors[i] * val[:, None]
-    return img.reshape(hh, ww, 3), idx.reshape(hh, ww)
+    return ((1 - fy) * (1 - fx) * tex[i, r0, c0] + (1 - fy) * fx * tex[i, r0, c1]
+            + fy * (1 - fx) * tex[i, r1, c0] + fy * fx * tex[i, r1, c1])
+
+
+def gather_monte_carlo(centers, radii, p, prev, albedo, samples, rng, param="latlong"):
+    """Brute-force one-bounce gather of sphere p over the textures ``prev`` (N, h, w): the
+    texel mean of sky (1) for escaping cosine-weighted rays from area-uniform points, else
+    albedo x the bilinear lookup of ``prev`` at the point hit (independent random numbers,
+    brute-force nearest hit); 0 from points inside another sphere (buried)."""
+    c = np.asarray(centers, np.float64)
+    r = np.asarray(radii, np.float64)
+    h, w = prev.shape[1:]
+    out = np.zeros((h, w))
+    for i in range(h):
+        for j in range(w):
+            if param == "equal-area":
+                zt, zb = 1 - 2 * i / h, 1 - 2 * (i + 1) / h
+            else:
+                zt, zb = np.cos(np.pi * i / h), np.cos(np.pi * (i + 1) / h)
+            z = zt + (zb - zt) * rng.random(samples)
+            phi = 2 * np.pi * (j + rng.random(samples)) / w
+            s = np.sqrt(1 - z**2)
+            n = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+            g = rng.normal(size=(samples, 3))
+            g /= np.linalg.norm(g, axis=1, keepdims=True)
+            d = n + g
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            o = c[p] + r[p] * n
+            idx, t = ray_spheres(o, d, c, r, skip=np.full(samples, p))
+            val = np.ones(samples)
+            hit = idx >= 0
+            y = o[hit] + t[hit, None] * d[hit]
+            nh = (y - c[idx[hit]]) / r[idx[hit], None]
+            nh /= np.linalg.norm(nh, axis=1, keepdims=True)
+            val[hit] = albedo * bilinear_lookup(prev, idx[hit], nh, param)
+            dist2 = ((o[:, None, :] - c[None, :, :]) ** 2).sum(-1)
+            dist2[:, p] = np.inf
+            val[(dist2 < r[None, :] ** 2).any(axis=1)] = 0.0
+            out[i, j] = val.mean()
+    return out

@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 import pytest
+import zarr
 
 import luxel
 from luxel.bake import AmbientOcclusion, DiffuseInterreflection, bake, bake_to_store
@@ -52,14 +53,38 @@ def _wait_chunks(store_path, at_least, timeout=240):
     raise AssertionError("the bake did not progress")
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
-def test_interrupted_bake_resumes_bit_for_bit(tmp_path, sig):
+def _prepass_done(store_path) -> int:
+    d = store_path / "frames" / "00000" / "plts" / "prepass"
+    try:
+        return int(np.sum(zarr.open_group(d, mode="r")["done"][...]))
+    except Exception:  # not there yet
+        return 0
+
+
+def _wait_prepass(store_path, at_least, timeout=240):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if (k := _prepass_done(store_path)) >= at_least:
+            return k
+        time.sleep(0.05)
+    raise AssertionError("the pre-pass did not progress")
+
+
+# The DI bake is a gather: a pre-pass over every particle, then the final pass; a kill in
+# either must resume to the same bits.
+@pytest.mark.parametrize("sig, phase", [(signal.SIGKILL, "final"), (signal.SIGINT, "final"),
+                                        (signal.SIGKILL, "pre-pass")])
+def test_interrupted_bake_resumes_bit_for_bit(tmp_path, sig, phase):
     inp = _input(tmp_path)
     out = tmp_path / "out.zarr"
     args = ["bake", inp, "-o", out, "--model", "di", "--bounces", "2", "--samples", "8",
             "--chunk-size", "16", "--threads", "1", "-q"]
     proc = _cli(*args)
-    done = _wait_chunks(out, 3)
+    if phase == "final":
+        done = _wait_chunks(out, 3)
+    else:
+        pre = _wait_prepass(out, 3)
+        done = 0
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode != 0
@@ -68,6 +93,8 @@ def test_interrupted_bake_resumes_bit_for_bit(tmp_path, sig):
     st = open_store(out)
     status = st.plt_status(0)
     assert done <= status["chunks_done"] < status["n_chunks"]
+    if phase == "pre-pass":
+        assert pre <= _prepass_done(out)
     with pytest.raises(StoreError, match="incomplete bake"):
         st.plts(0)
     # Run the same command again: it finishes, and equals an uninterrupted bake.

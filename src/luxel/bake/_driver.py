@@ -13,7 +13,7 @@ import numpy as np
 from .. import accel as _accel
 from ..config import get_threads, threads as _threads
 from ..scene import Scene
-from . import _check, _params, bake_chunk, neighbours_for
+from . import _check, neighbours_for, recipe_chunk
 from .models import BakeError, Model
 
 #: Particles per unit of work (and per zarr chunk of the texture array): ~1M texels, a
@@ -35,6 +35,8 @@ def bake_to_store(
     chunk_size: int = CHUNK_SIZE,
     parametrization: str = "latlong",
     sampler: str = "sobol",
+    estimator: str | None = None,
+    prepass_samples: int | None = None,
     threads: int | None = None,
 ) -> dict:
     """Bake frames of a store into it, resuming a bake with the same parameters.
@@ -42,7 +44,8 @@ def bake_to_store(
     Parameters
     ----------
     store : luxel.store.Store opened "r+", or a path to one
-    model, resolution, samples, seed, parametrization, sampler : as :func:`luxel.bake.bake`
+    model, resolution, samples, seed, parametrization, sampler, estimator, prepass_samples :
+        as :func:`luxel.bake.bake`
     frames : frame indices (default: all frames of the store)
     force : discard an existing bake of a frame made with other parameters (else StoreError)
     dtype : "uint8" (default, as the paper: quantised over [0, model.scale()]) or "float16"
@@ -51,27 +54,38 @@ def bake_to_store(
     Each finished chunk is written (texture chunk first, then its done flag) before the next
     starts, so Ctrl-C or kill -9 loses at most the chunks in flight, and running the same call
     again continues with the rest; the result is bit-for-bit that of an uninterrupted bake.
+    The gather's pre-pass is kept the same way (float16) until the final pass is complete.
 
     Returns
     -------
-    dict with ``frames``, ``chunks_baked``, ``chunks_skipped``, ``rays``, ``seconds``.
+    dict with ``frames``, ``chunks_baked``, ``chunks_skipped`` (final pass), ``rays`` (both
+    passes), ``seconds``.
     """
     from ..store import Store
     from ..store import open as open_store
 
     st = store if isinstance(store, Store) else open_store(store, mode="r+")
-    samples = _check(model, resolution, samples, seed, parametrization, sampler)
+    recipe = _check(model, resolution, samples, seed, parametrization, sampler, estimator,
+                    prepass_samples)
     ks = list(range(st.n_frames)) if frames is None else [int(k) for k in frames]
     for k in ks:
         if not 0 <= k < st.n_frames:
             raise BakeError(f"{st.path}: frame {k} is out of range (the store has {st.n_frames})")
-    params = _params(model, resolution, samples, seed, parametrization, sampler)
+    params = recipe.params()
     params.pop("luxel_version")  # recorded by the store; a newer luxel may resume
-    writers = [st.begin_bake(k, params, n=st.frame_n(k), res=resolution, dtype=dtype,
-                             scale=model.scale(), chunk_size=chunk_size, force=force) for k in ks]
-    todo = [(k, w, w.pending()) for k, w in zip(ks, writers)]
-    total = sum(min(chunk_size * (c + 1), st.frame_n(k)) - chunk_size * c
-                for k, _, pend in todo for c in pend)
+    writers = [st.begin_bake(k, _compatible(st, k, params), n=st.frame_n(k), res=resolution,
+                             dtype=dtype, scale=model.scale(), chunk_size=chunk_size,
+                             force=force, prepass=recipe.gathers) for k in ks]
+    todo = []
+    for k, w in zip(ks, writers):
+        pend = w.pending()
+        pre = w.prepass_pending() if (recipe.gathers and pend) else []
+        todo.append((k, w, pre, pend))
+
+    def count(k: int, chunks: list[int]) -> int:
+        return sum(min(chunk_size * (c + 1), st.frame_n(k)) - chunk_size * c for c in chunks)
+
+    total = sum(count(k, pre) + count(k, pend) for k, _, pre, pend in todo)
     skipped = sum(int(w.done().sum()) for w in writers)
     bar = None
     if progress and total > 0:
@@ -85,33 +99,63 @@ def bake_to_store(
     t0 = time.perf_counter()
     rays = 0
     baked = 0
+
+    def tick(k: int, what: str, n_done: int, nr: int) -> None:
+        nonlocal rays
+        rays += nr
+        if bar is not None:
+            dt = max(time.perf_counter() - t0, 1e-9)
+            bar.set_description_str(what, refresh=False)
+            bar.set_postfix_str(f"frame {k}, {rays / dt / 1e6:.1f} Mrays/s", refresh=False)
+            bar.update(n_done)
+
     try:
         with _threads(threads if threads is not None else get_threads()):
-            for k, writer, pending in todo:
+            for k, writer, pre_pending, pending in todo:
                 if not pending:
                     writer.finish()
                     continue
                 frame = st.scene[k]
                 acc = _accel.build(frame)
                 nb = neighbours_for(acc, model)
+                prev = None
+                if recipe.gathers:
+                    pre = recipe.prepass()
+                    for c in pre_pending:
+                        s, e = writer.chunk_range(c)
+                        tex, nr = recipe_chunk(acc, pre, s, e, nb)
+                        writer.write_prepass_chunk(c, tex)
+                        tick(k, "bake pre-pass", e - s, nr)
+                    # Read back what the store holds (float16), so that a resumed bake and
+                    # an uninterrupted one read the same bits.
+                    prev = writer.read_prepass()
                 for c in pending:
                     s, e = writer.chunk_range(c)
-                    tex, nr = bake_chunk(acc, model, s, e, resolution, samples, seed,
-                                         parametrization, sampler, nb)
+                    tex, nr = recipe_chunk(acc, recipe, s, e, nb, prev)
                     writer.write_chunk(c, tex)
-                    rays += nr
                     baked += 1
-                    if bar is not None:
-                        dt = max(time.perf_counter() - t0, 1e-9)
-                        bar.set_postfix_str(f"frame {k}, {rays / dt / 1e6:.1f} Mrays/s",
-                                            refresh=False)
-                        bar.update(e - s)
+                    tick(k, "bake", e - s, nr)
                 writer.finish()
     finally:
         if bar is not None:
             bar.close()
     return {"frames": ks, "chunks_baked": baked, "chunks_skipped": skipped, "rays": rays,
             "seconds": time.perf_counter() - t0}
+
+
+def _compatible(st, k: int, params: dict) -> dict:
+    """``params`` as an existing bake of frame ``k`` spells them when they mean the same:
+    stores made before the gather estimator existed path-traced DI without saying so."""
+    if params.get("estimator") != "path":
+        return params
+    try:
+        old = st.plt_status(k)
+    except Exception:
+        return params  # damaged: begin_bake reports it
+    if old is not None and isinstance(old.get("params"), dict):
+        if old["params"].get("model") == "di" and "estimator" not in old["params"]:
+            return {f: v for f, v in params.items() if f != "estimator"}
+    return params
 
 
 def prepare_store(input_path: str | os.PathLike[str], output: str | os.PathLike[str] | None,

@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from .._rng import hash_key, uniform
-from .._sphere import ON_SURFACE, onb, ray_sphere, row_z_bounds
+from .._sphere import ON_SURFACE, bilinear_taps, onb, ray_sphere, row_z_bounds
 from ..accel import any_hit, closest_hit
 from ..config import njit, pjit
 from ._sampling import sobol4_scrambled
@@ -28,6 +28,8 @@ from ._sampling import sobol4_scrambled
 SAMPLER_SOBOL = 0
 SAMPLER_RANDOM = 1
 TWO_PI = 2.0 * math.pi
+#: ``_nearest``'s answer for a ray starting inside another sphere (the point gets no light).
+BURIED = -2
 
 
 @njit
@@ -60,12 +62,14 @@ def _nb_blocked(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz, tmax):
 
 @njit
 def _nb_nearest(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz):
-    """(list position, t) of the nearest neighbour hit (origin relative to the owner), or (-1, inf).
+    """(list position, t, buried) of the nearest neighbour hit (origin relative to the owner),
+    or (-1, inf, buried); ``buried``: the origin lies inside one of the neighbours.
 
     One pass with the cheap form of the root, then the stable form for the winner only.
     """
     best = math.inf
     bk = -1
+    buried = False
     for k in range(s, e):
         ax = ndx[k] - ox
         ay = ndy[k] - oy
@@ -74,6 +78,7 @@ def _nb_nearest(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz):
         c = ax * ax + ay * ay + az * az - nr[k] * nr[k]
         disc = b * b - c
         inside = c <= -ON_SURFACE * nr[k] * nr[k]
+        buried |= inside
         if disc < 0.0 or (not inside and b <= 0.0):
             continue
         sq = math.sqrt(disc)
@@ -82,17 +87,23 @@ def _nb_nearest(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz):
             best = t
             bk = k
     if bk < 0:
-        return -1, math.inf
-    return bk, ray_sphere(ndx[bk], ndy[bk], ndz[bk], nr[bk], ox, oy, oz, dx, dy, dz)
+        return -1, math.inf, buried
+    return bk, ray_sphere(ndx[bk], ndy[bk], ndz[bk], nr[bk], ox, oy, oz, dx, dy, dz), buried
 
 
 @njit
 def _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, cur, ox, oy, oz, dx, dy, dz):
-    """Nearest sphere other than ``cur`` hit from o (relative to cur's centre): (index, t)."""
+    """Nearest sphere other than ``cur`` hit from o (relative to cur's centre): (index, t),
+    (-1, inf) when the ray escapes, and (BURIED, 0) when o lies inside a sphere of cur's
+    neighbour list (every sphere overlapping cur is in it: the lists keep the nearest
+    first). A caller must still check whether o is inside the sphere hit (a list cut short)."""
     cx = np.float64(acc.centers[cur, 0])
     cy = np.float64(acc.centers[cur, 1])
     cz = np.float64(acc.centers[cur, 2])
-    k, t = _nb_nearest(ndx, ndy, ndz, nr, nbs[cur], nbs[cur + 1], ox, oy, oz, dx, dy, dz)
+    k, t, buried = _nb_nearest(ndx, ndy, ndz, nr, nbs[cur], nbs[cur + 1], ox, oy, oz, dx, dy,
+                               dz)
+    if buried:
+        return BURIED, 0.0
     q = -1
     if k >= 0:
         q = nbi[k]
@@ -171,6 +182,16 @@ def _to_world(lx, ly, lz, nx, ny, nz):
     tx, ty, tz, bx, by, bz = onb(nx, ny, nz)
     return (lx * tx + ly * bx + lz * nx, lx * ty + ly * by + lz * ny,
             lx * tz + ly * bz + lz * nz)
+
+
+@njit(inline="always")
+def _sun_visible(acc, ndx, ndy, ndz, nr, nbs, cur, ox, oy, oz, sx, sy, sz):
+    """Is the sun (unit direction s) unblocked from o (relative to cur's centre)?"""
+    if _nb_blocked(ndx, ndy, ndz, nr, nbs[cur], nbs[cur + 1], ox, oy, oz, sx, sy, sz, math.inf):
+        return False
+    return not any_hit(acc, np.float64(acc.centers[cur, 0]) + ox,
+                       np.float64(acc.centers[cur, 1]) + oy,
+                       np.float64(acc.centers[cur, 2]) + oz, sx, sy, sz, math.inf, cur)
 
 
 @njit
@@ -271,13 +292,9 @@ def di_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, 
                             ndots = nx * sx + ny * sy + nz * sz
                             if ndots > 0.0:
                                 nrays += 1
-                                if not _nb_blocked(ndx, ndy, ndz, nr, nbs[cur], nbs[cur + 1],
-                                                   ox, oy, oz, sx, sy, sz, inf):
-                                    if not any_hit(acc, np.float64(centers[cur, 0]) + ox,
-                                                   np.float64(centers[cur, 1]) + oy,
-                                                   np.float64(centers[cur, 2]) + oz,
-                                                   sx, sy, sz, inf, cur):
-                                        total += beta * sun_term * ndots
+                                if _sun_visible(acc, ndx, ndy, ndz, nr, nbs, cur, ox, oy, oz,
+                                                sx, sy, sz):
+                                    total += beta * sun_term * ndots
                         if d > 0:
                             lx = bdir[d - 1, k, 0]
                             ly = bdir[d - 1, k, 1]
@@ -297,6 +314,8 @@ def di_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, 
                             break
                         hit, th = _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach,
                                            cur, ox, oy, oz, dx, dy, dz)
+                        if hit == BURIED:
+                            break
                         if hit < 0:
                             total += beta * sky_term
                             break
@@ -317,5 +336,80 @@ def di_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, 
                         nz = hz * inv
                         cur = hit
                         rc = hr
+                out[pi, i, j] = total / samples
+        rays[pi] = nrays
+
+
+@pjit
+def gather_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, w, param,
+                 samples, seed, sampler, albedo, sky_term, sun, sun_term, table, t_prev, out,
+                 rays):
+    """B-bounce textures of particles [start, stop) from a (B-1)-bounce bake ``t_prev``.
+
+    T_B(x) = direct(x) + albedo * E_w[T_{B-1}(y(x, w))]: per sample one nearest-hit ray from
+    a point x of the texel (the same sample pattern as ``di_chunk``) along a cosine-weighted
+    direction w; it adds ``sky_term`` when it escapes, else albedo x the bilinear lookup of
+    ``t_prev`` (N, h, w) float32 of the sphere hit, at the hit point y, in the bake's
+    parametrization. With ``sun_term`` > 0 a shadow ray from x adds sun_term * max(n.s, 0)
+    when unblocked (the sun-lit part of later bounces is in ``t_prev``). A point inside
+    another (overlapping) sphere receives no light. ``rays`` (stop-start,) gets the rays.
+    """
+    centers = acc.centers
+    radii = acc.radii
+    m = stop - start
+    mb = _m_bits(samples)
+    sx, sy, sz = sun[0], sun[1], sun[2]
+    for pi in numba.prange(m):
+        p = start + pi
+        pat = _pattern(table, hash_key(seed, p, 0, 0), samples, sampler, mb, w)
+        r0 = np.float64(radii[p])
+        cx = np.float64(centers[p, 0])
+        cy = np.float64(centers[p, 1])
+        cz = np.float64(centers[p, 2])
+        nrays = 0
+        for i in range(h):
+            zt, zb = row_z_bounds(i, h, param)
+            for j in range(w):
+                c0 = math.cos(TWO_PI * j / w)
+                s0 = math.sin(TWO_PI * j / w)
+                total = 0.0
+                for k in range(samples):
+                    nx, ny, nz = _pattern_normal(pat, k, zt, zb, c0, s0)
+                    dx, dy, dz = _to_world(pat[k, 3], pat[k, 4], pat[k, 5], nx, ny, nz)
+                    ox = r0 * nx
+                    oy = r0 * ny
+                    oz = r0 * nz
+                    if sun_term > 0.0:
+                        ndots = nx * sx + ny * sy + nz * sz
+                        if ndots > 0.0:
+                            nrays += 1
+                            if _sun_visible(acc, ndx, ndy, ndz, nr, nbs, p, ox, oy, oz,
+                                            sx, sy, sz):
+                                total += sun_term * ndots
+                    nrays += 1
+                    hit, th = _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, p,
+                                       ox, oy, oz, dx, dy, dz)
+                    if hit == BURIED:
+                        continue
+                    if hit < 0:
+                        total += sky_term
+                        continue
+                    # Hit point relative to the hit sphere's centre (small numbers).
+                    hx = cx - np.float64(centers[hit, 0]) + ox
+                    hy = cy - np.float64(centers[hit, 1]) + oy
+                    hz = cz - np.float64(centers[hit, 2]) + oz
+                    hr = np.float64(radii[hit])
+                    if hx * hx + hy * hy + hz * hz < hr * hr:
+                        continue  # the origin is inside an overlapping sphere: buried
+                    inv = 1.0 / hr
+                    hx = (hx + th * dx) * inv
+                    hy = (hy + th * dy) * inv
+                    hz = (hz + th * dz) * inv
+                    o00, o01, o10, o11, w00, w01, w10, w11 = bilinear_taps(hx, hy, hz, h, w,
+                                                                           param)
+                    t = t_prev[hit]
+                    total += albedo * (w00 * t[o00 // w, o00 % w] + w01 * t[o01 // w, o01 % w]
+                                       + w10 * t[o10 // w, o10 % w]
+                                       + w11 * t[o11 // w, o11 % w])
                 out[pi, i, j] = total / samples
         rays[pi] = nrays

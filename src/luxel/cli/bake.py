@@ -22,7 +22,13 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
     model_options(p, defaults=True)
     p.add_argument("--res", type=int, default=16, help="texels per side (default 16)")
     p.add_argument("--samples", type=int, default=None,
-                   help="samples per texel (default: the model's, see docs/bake.md)")
+                   help="samples per texel (default: the model's, see docs/bake.md; for "
+                        "--estimator gather, those of the final pass)")
+    p.add_argument("--estimator", choices=["gather", "path"], default=None,
+                   help="di only: gather (default: a (B-1)-bounce pre-pass, then one ray per "
+                        "sample and a texture lookup) or path (full paths, for validation)")
+    p.add_argument("--prepass-samples", type=int, default=None,
+                   help="di gather: samples per texel of the pre-pass (default 6)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--frames", default=None, help="frame K or range A:B[:STEP] (default: all)")
     p.add_argument("--dtype", choices=["uint8", "float16"], default="uint8",
@@ -38,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
     from ..bake import CHUNK_SIZE, bake_to_store, prepare_store
 
     model = model_from_args(args.model, args)
+    if args.model == "ao" and (args.estimator or args.prepass_samples is not None):
+        raise UsageError("--estimator and --prepass-samples are for --model di")
     opts = {} if args.radius is None else {"radius": args.radius}
     if args.format:
         opts["format"] = args.format
@@ -49,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
     res = bake_to_store(st, model, args.res, args.samples, args.seed, frames,
                         progress=not args.quiet, force=args.force, dtype=args.dtype,
                         chunk_size=args.chunk_size or CHUNK_SIZE,
-                        parametrization=args.parametrization, sampler=args.sampler)
+                        parametrization=args.parametrization, sampler=args.sampler,
+                        estimator=args.estimator, prepass_samples=args.prepass_samples)
     if not args.quiet:
         rate = res["rays"] / res["seconds"] / 1e6 if res["seconds"] > 0 else 0.0
         print(f"baked {st.path}: frames {res['frames'][0]}..{res['frames'][-1]}, "

@@ -23,63 +23,11 @@ import math
 import numba
 import numpy as np
 
-from .._sphere import EQUAL_AREA
+# The lookup's geometry lives in _sphere (the bake's gather reads textures too); re-exported.
+from .._sphere import (EQUAL_AREA, TWO_PI, _taps, atan2_fast, bilinear_taps,  # noqa: F401
+                       texcoord)
 from ..config import njit, pjit
 from ._raycast import primary_dir
-
-# Odd polynomial a * P(a^2) of degree 15 for atan(a), a in [0, 1] (iteratively reweighted
-# least squares towards minimax): max error 3.7e-8 rad, i.e. < 1e-6 texel at 16 texels per pi.
-_ATAN = (0.9999993356, -0.3332986083, 0.1994656587, -0.1390862988, 0.0964219693,
-         -0.0559123099, 0.0218629406, -0.0040545613)
-HALF_PI = 0.5 * math.pi
-TWO_PI = 2.0 * math.pi
-
-
-@njit(inline="always")
-def atan2_fast(y, x):
-    """atan2(y, x) in [-pi, pi] by a polynomial on [0, 1] and octant reduction.
-
-    Written without branches (selects) and with Estrin's scheme for the polynomial: the
-    Horner chain and the octant branches measured 11 ns per call, this ~4 ns.
-    """
-    ax = abs(x)
-    ay = abs(y)
-    a = min(ax, ay) / max(max(ax, ay), 1e-300)
-    s = a * a
-    s2 = s * s
-    s4 = s2 * s2
-    p = ((_ATAN[0] + _ATAN[1] * s) + s2 * (_ATAN[2] + _ATAN[3] * s)
-         + s4 * ((_ATAN[4] + _ATAN[5] * s) + s2 * (_ATAN[6] + _ATAN[7] * s)))
-    r = p * a
-    r = HALF_PI - r if ay > ax else r
-    r = math.pi - r if x < 0.0 else r
-    return -r if y < 0.0 else r
-
-
-@njit
-def texcoord(nx, ny, nz, h, w, param):
-    """(row, col) continuous texture coordinates of normal n (texel (i, j) covers
-    [i, i+1) x [j, j+1)); equal to ``_sphere.normal_to_texcoord`` up to the arctangent's error.
-    n must be a unit vector for the equal-area map; any length will do for lat-long."""
-    if param == EQUAL_AREA:
-        row = (1.0 - min(1.0, max(-1.0, nz))) * 0.5 * h
-    else:
-        row = atan2_fast(math.sqrt(nx * nx + ny * ny), nz) * (h / math.pi)
-    phi = atan2_fast(ny, nx)
-    if phi < 0.0:
-        phi += TWO_PI
-    return row, phi * (w / TWO_PI)
-
-
-@njit
-def bilinear_taps(nx, ny, nz, h, w, param):
-    """Flat texel offsets (row * w + col) and weights of the four bilinear taps of normal n.
-
-    Returns (o00, o01, o10, o11, w00, w01, w10, w11): rows i0 <= i1 clamped to [0, h-1],
-    columns j0, j1 = j0 + 1 wrapped mod w.
-    """
-    row, col = texcoord(nx, ny, nz, h, w, param)
-    return _taps(row, col, h, w)
 
 
 @njit
@@ -132,29 +80,6 @@ def _row_coords(raster, hits, depth, centers, row, th, tw, param, cols, a, b, c)
             a[q] = theta * (th / math.pi)
             b[q] = phi * (tw / TWO_PI)
     return m
-
-
-@njit
-def _taps(row, col, th, tw):
-    """Flat offsets and weights of the four bilinear taps at texture coordinates (row, col)."""
-    y = row - 0.5
-    x = col - 0.5
-    fy0 = math.floor(y)
-    fx0 = math.floor(x)
-    fy = y - fy0
-    fx = x - fx0
-    i0 = min(max(int(fy0), 0), th - 1)
-    i1 = min(max(int(fy0) + 1, 0), th - 1)
-    j0 = int(fx0)
-    if j0 < 0:
-        j0 += tw
-    elif j0 >= tw:
-        j0 -= tw
-    j1 = j0 + 1
-    if j1 == tw:
-        j1 = 0
-    return (i0 * tw + j0, i0 * tw + j1, i1 * tw + j0, i1 * tw + j1,
-            (1.0 - fy) * (1.0 - fx), (1.0 - fy) * fx, fy * (1.0 - fx), fy * fx)
 
 
 @njit

@@ -6,6 +6,12 @@ file) per flag. The invariant that makes resuming safe: a flag is set only after
 chunk has been written, and zarr writes each chunk file under a temporary name and renames
 it into place, so a process killed at any moment leaves every flagged chunk whole; an
 unflagged chunk is simply baked again.
+
+A bake with a pre-pass (the gather estimator of diffuse interreflection) also keeps
+``plts/prepass/`` while it runs: ``textures`` (N, res, res) float16 and ``done``
+(n_chunks,) bool with the same invariant. The final pass starts only when every pre-pass
+chunk is done, and ``finish`` deletes the pre-pass (renamed away first, so it is either
+whole or gone).
 """
 
 from __future__ import annotations
@@ -29,6 +35,9 @@ if TYPE_CHECKING:
 
 #: The attributes that decide whether an existing bake can be resumed.
 _KEY_FIELDS = ("params", "n", "res", "dtype", "scale", "chunk_size")
+
+#: The pre-pass sub-group of ``plts/`` (bakes with ``prepass=True`` only).
+PREPASS = "prepass"
 
 
 class BakeWriter:
@@ -56,10 +65,14 @@ class BakeWriter:
         self.n_chunks = int(attrs["n_chunks"])
         self.params = dict(attrs["params"])
         self.resumed = resumed
+        self.has_prepass = bool(attrs.get("prepass", False))
         self._dir = store.frame_dir(frame) / PLTS
         self._group = zarr.open_group(self._dir, mode="r+", zarr_format=3)
         self._textures = self._group["textures"]
         self._done = self._group["done"]
+        self._pre: zarr.Group | None = None
+        if self.has_prepass:
+            _fs.recover(self._dir)  # a discard killed half-way leaves a stale directory
 
     def _where(self) -> str:
         return self._store.where(self.frame)
@@ -120,15 +133,91 @@ class BakeWriter:
             raise _fs.os_error(self._dir, exc, f"writing chunk {k}") from None
 
     def finish(self) -> None:
-        """Mark the bake complete (with a timestamp); StoreError if chunks are still pending."""
+        """Mark the bake complete (with a timestamp) and delete its pre-pass; StoreError if
+        chunks are still pending."""
         pend = self.pending()
         if pend:
             raise StoreError(f"{self._where()}: cannot finish the bake: {len(pend)} of "
                              f"{self.n_chunks} chunks not written (first: {pend[0]})")
         try:
             self._group.attrs.update({"complete": True, "finished": now()})
+            self._pre = None
+            _fs.discard(self._dir, PREPASS)
         except OSError as exc:
             raise _fs.os_error(self._dir, exc, "marking the bake complete") from None
+
+    # -- the pre-pass -------------------------------------------------------------------
+
+    def _prepass_group(self) -> zarr.Group:
+        """The pre-pass group, created (empty, nothing done) if it is not there."""
+        if not self.has_prepass:
+            raise StoreError(f"{self._where()}: this bake has no pre-pass")
+        if self._pre is not None:
+            return self._pre
+        d = self._dir / PREPASS
+        try:
+            if not (d / "zarr.json").exists():
+                tmp = _fs.tmp_name(_fs.TMP, PREPASS)
+                if (self._dir / tmp).exists():
+                    shutil.rmtree(self._dir / tmp)
+                g = zarr.open_group(self._dir / tmp, mode="w", zarr_format=3)
+                g.create_array("textures", shape=(self.n, self.res, self.res),
+                               chunks=(self.chunk_size, self.res, self.res), dtype="float16",
+                               fill_value=0, compressors=compressor())
+                g.create_array("done", shape=(self.n_chunks,), chunks=(1,), dtype=bool,
+                               fill_value=False)
+                _fs.swap_in(self._dir, tmp, PREPASS)
+            self._pre = zarr.open_group(d, mode="r+", zarr_format=3)
+        except OSError as exc:
+            raise _fs.os_error(d, exc, "starting the pre-pass") from None
+        return self._pre
+
+    def prepass_pending(self) -> list[int]:
+        """Indices of the pre-pass chunks still to bake (all of them once the final pass is
+        complete and the pre-pass deleted: check :meth:`pending` first)."""
+        try:
+            done = np.asarray(self._prepass_group()["done"][...], dtype=bool)
+        except OSError as exc:
+            raise _fs.os_error(self._dir / PREPASS, exc, "reading the pre-pass flags") from None
+        return [int(k) for k in np.flatnonzero(~done)]
+
+    def write_prepass_chunk(self, k: int, textures: np.ndarray) -> None:
+        """Store pre-pass chunk ``k``: (stop - start, res, res) values >= 0, kept as float16
+        (texture chunk first, then its flag, as :meth:`write_chunk`)."""
+        start, stop = self.chunk_range(k)
+        t = np.asarray(textures)
+        if t.shape != (stop - start, self.res, self.res):
+            raise StoreError(f"{self._where()}: pre-pass chunk {k} needs shape "
+                             f"{(stop - start, self.res, self.res)}, got {t.shape}")
+        if not np.isfinite(t).all() or (t.size and t.min() < 0):
+            raise StoreError(f"{self._where()}: pre-pass chunk {k} has NaN, infinite or "
+                             "negative values")
+        g = self._prepass_group()
+        try:
+            with np.errstate(under="ignore"):
+                q = t.astype(np.float16)
+            g["textures"][start:stop] = q
+            g["done"][k] = True
+        except OSError as exc:
+            raise _fs.os_error(self._dir / PREPASS, exc, f"writing pre-pass chunk {k}") from None
+
+    def read_prepass(self) -> np.ndarray:
+        """(N, res, res) float32: the whole pre-pass (StoreError while chunks are pending)."""
+        pend = self.prepass_pending()
+        if pend:
+            raise StoreError(f"{self._where()}: the pre-pass has {len(pend)} of "
+                             f"{self.n_chunks} chunks not written (first: {pend[0]})")
+        try:
+            tex = self._prepass_group()["textures"]
+            out = np.empty((self.n, self.res, self.res), np.float32)
+            for s in range(0, self.n, 16 * self.chunk_size):
+                out[s:s + 16 * self.chunk_size] = tex[s:s + 16 * self.chunk_size]
+        except OSError as exc:
+            raise _fs.os_error(self._dir / PREPASS, exc, "reading the pre-pass") from None
+        except Exception as exc:
+            raise StoreError(f"{self._where()}: cannot read the pre-pass: "
+                             f"{type(exc).__name__}: {exc}") from None
+        return out
 
     def __repr__(self) -> str:
         return (f"BakeWriter({self._where()!r}, n={self.n}, res={self.res}, dtype={self.dtype!r}, "
@@ -157,7 +246,8 @@ def _read_attrs(store: "Store", frame: int) -> dict[str, Any] | None:
 
 
 def begin_bake(store: "Store", frame: int, params: Mapping[str, Any], *, n: int, res: int,
-               dtype: str, scale: float, chunk_size: int, force: bool) -> BakeWriter:
+               dtype: str, scale: float, chunk_size: int, force: bool,
+               prepass: bool = False) -> BakeWriter:
     """Start a bake of frame ``frame``, or resume one made with the same settings.
 
     ``params`` (JSON-like dict: model, samples, seed, ...) together with ``n``, ``res``,
@@ -165,7 +255,8 @@ def begin_bake(store: "Store", frame: int, params: Mapping[str, Any], *, n: int,
     JSON. Equal: the returned writer keeps the done flags. Different: StoreError naming the
     differences, unless ``force``, which replaces the old PLTs. A new ``plts`` group is always
     built under a temporary name and renamed into place, so done flags of one bake never sit
-    beside textures of another.
+    beside textures of another. ``prepass``: the bake keeps a float16 pre-pass (see the
+    module docstring; whether there is one follows from ``params``).
     """
     k = store._check_frame(frame)
     where = store.where(k)
@@ -208,7 +299,7 @@ def begin_bake(store: "Store", frame: int, params: Mapping[str, Any], *, n: int,
     # re-bake within the same second left compressed representations looking current.
     attrs = dict(key, n_chunks=-(-int(n) // int(chunk_size)), complete=False,
                  luxel_version=luxel_version(), created=now(), finished=None,
-                 bake_id=uuid.uuid4().hex)
+                 bake_id=uuid.uuid4().hex, prepass=bool(prepass))
     fd = store.frame_dir(k)
     tmp = _fs.tmp_name(_fs.TMP, PLTS)
     try:

@@ -125,17 +125,17 @@ class Store:
 
     def begin_bake(self, frame: int, params: Mapping[str, Any], n: int, res: int,
                    dtype: str = "uint8", scale: float = 1.0, chunk_size: int = 1024,
-                   force: bool = False) -> "BakeWriter":
+                   force: bool = False, prepass: bool = False) -> "BakeWriter":
         """Start or resume the bake of frame ``frame``; returns a :class:`BakeWriter`.
 
         See :func:`luxel.store._bake.begin_bake` for the rules (resume on equal parameters,
-        StoreError on different ones unless ``force``).
+        StoreError on different ones unless ``force``; ``prepass``: keep a pre-pass).
         """
         from ._bake import begin_bake
 
         self._writable("bake")
         return begin_bake(self, frame, params, n=n, res=res, dtype=dtype, scale=scale,
-                          chunk_size=chunk_size, force=force)
+                          chunk_size=chunk_size, force=force, prepass=prepass)
 
     def write_rep(self, frame: int, name: str, arrays: Mapping[str, np.ndarray],
                   params: Mapping[str, Any], metrics: Mapping[str, Any]) -> None:
