@@ -63,7 +63,7 @@ def gather_subset(acc, nb, recipe, idx, prev):
                                                  neighbours=nb)[0] for p in idx])
 
 
-def quality(acc, nb, model, idx, estimator=None, seeds=(1, 2, 3)):
+def quality(acc, nb, model, idx, estimator=None, seeds=(1, 2, 3), samples=None):
     """(RMSE of ours, RMSE of the 49-iid bar, pre-pass seconds or None, the last pre-pass),
     RMSEs the mean over ``seeds``: a bar estimated from one draw on a few hundred particles
     moves by ~10% with the draw (docs/bake.md)."""
@@ -71,7 +71,7 @@ def quality(acc, nb, model, idx, estimator=None, seeds=(1, 2, 3)):
     rmse = lambda t: float(np.sqrt(np.mean((t - ref) ** 2)))  # noqa: E731
     ours, t_pre, prev = [], [], None
     for s in seeds:
-        r = _check(model, RES, None, s, "latlong", "sobol", estimator)
+        r = _check(model, RES, samples, s, "latlong", "sobol", estimator)
         if r.gathers:
             prev, dt = prepass(acc, nb, r, len(acc.radii))
             t_pre.append(dt)
@@ -105,6 +105,8 @@ def main() -> None:
     ap.add_argument("--quality-only", action="store_true", help="skip the speed measurements")
     ap.add_argument("--di-only", action="store_true", help="skip the AO row")
     ap.add_argument("--block", default="90,90,64", help="cracked_block dimensions (smoke runs)")
+    ap.add_argument("--ao-sweep", default=None,
+                    help="only the AO quality at these sample counts (comma separated)")
     args = ap.parse_args()
     nt = max_threads()
     print(f"# bench_bake — {time.strftime('%Y-%m-%d')} — commit {commit()}")
@@ -121,6 +123,14 @@ def main() -> None:
           f"{setup:.1f} s; {nt} threads")
     rng = np.random.default_rng(0)
     idx = np.sort(rng.choice(n, args.subset, replace=False))
+    if args.ao_sweep:
+        rows = []
+        for smp in (int(x) for x in args.ao_sweep.split(",")):
+            q, qbar, _, _ = quality(acc, nbs[AmbientOcclusion()], AmbientOcclusion(), idx,
+                                    samples=smp)
+            rows.append(["AO", smp, f"{q:.4f}", f"{qbar:.4f}", "yes" if q <= qbar else "NO"])
+        print(table(["model", "samples", "RMSE", "RMSE 49 iid (bar)", "meets bar"], rows))
+        return
     rows = []
     models = [("AO", AmbientOcclusion(), None),
               ("DI 3 bounces, sky (gather)", DiffuseInterreflection(3, 0.8), "gather"),
@@ -147,8 +157,9 @@ def main() -> None:
         print(f"  {name} done", file=sys.stderr)
     print(table(["model", "samples", "RMSE", "RMSE 49 iid (bar)", "meets bar", "0.5M s (est.)",
                  "1M s (est.)", "Mrays/s 1T", f"Mrays/s/core {nt}T", "scaling"], rows))
-    print("# final-pass rates (the gather's pre-pass is timed on the whole frame at "
-          f"{nt} threads; the 1M estimate scales it by particle count)")
+    if not args.quality_only:
+        print("# Mrays/s: the final pass's (the gather's pre-pass is timed on the whole frame "
+              f"at {nt} threads; the 1M estimate scales it by particle count)")
     if args.full_ao:
         model = AmbientOcclusion()
         t = time.perf_counter()

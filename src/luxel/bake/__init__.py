@@ -13,7 +13,8 @@ Two estimators for diffuse interreflection (``estimator=``):
   path-traces the (B-1)-bounce textures of every particle with few samples
   (``prepass_samples``), rounded to float16; the final pass then traces one nearest-hit
   ray per sample and looks the hit point up bilinearly in the pre-pass texture of the
-  sphere it hit. ~1.3 rays per sample instead of ~3.5 at 3 bounces (docs/bake.md).
+  sphere it hit. At 3 bounces and the default counts that is ~36 rays per texel against the
+  path tracer's ~140, with less noise (docs/bake.md).
 * ``"path"``: every sample follows one path of up to B reflections (next-event estimation
   of the sun at every vertex). No interpolation; the validation estimator.
 
