@@ -23,6 +23,7 @@ set), 16x16 textures, default sample counts.
 from __future__ import annotations
 
 import argparse
+import math
 import resource
 import sys
 import time
@@ -104,6 +105,8 @@ def main() -> None:
     ap.add_argument("--full-ao", action="store_true")
     ap.add_argument("--quality-only", action="store_true", help="skip the speed measurements")
     ap.add_argument("--di-only", action="store_true", help="skip the AO row")
+    ap.add_argument("--speed-only", action="store_true",
+                    help="skip the quality measurements (one pre-pass for the gather's rates)")
     ap.add_argument("--block", default="90,90,64", help="cracked_block dimensions (smoke runs)")
     ap.add_argument("--ao-sweep", default=None,
                     help="only the AO quality at these sample counts (comma separated)")
@@ -141,7 +144,11 @@ def main() -> None:
         r = _check(model, RES, None, 0, "latlong", "sobol", est)
         s = f"{r.prepass_samples} + {r.samples}" if r.gathers else str(r.samples)
         nb = nbs[model]
-        q, qbar, t_pre, prev = quality(acc, nb, model, idx, est)
+        if args.speed_only:
+            q = qbar = math.nan
+            prev, t_pre = prepass(acc, nb, r, n) if r.gathers else (None, None)
+        else:
+            q, qbar, t_pre, prev = quality(acc, nb, model, idx, est)
         if args.quality_only:
             rows.append([name, s, f"{q:.4f}", f"{qbar:.4f}", "yes" if q <= qbar else "NO"]
                         + ["-"] * 5)
@@ -151,7 +158,8 @@ def main() -> None:
         spn, rn = chunk_rate(acc, nb, r, n, args.chunks, nt, prev)
         t05 = spn * n + (t_pre or 0.0)
         t1m = spn * n1m + (t_pre or 0.0) * n1m / n
-        rows.append([name, s, f"{q:.4f}", f"{qbar:.4f}", "yes" if q <= qbar else "NO",
+        meets = "-" if args.speed_only else ("yes" if q <= qbar else "NO")
+        rows.append([name, s, f"{q:.4f}", f"{qbar:.4f}", meets,
                      f"{t05:.0f}" + (f" ({t_pre:.0f} pre-pass)" if t_pre else ""),
                      f"{t1m:.0f}", f"{r1 / 1e6:.1f}", f"{rn / 1e6 / nt:.1f}", f"{sp1 / spn:.2f}"])
         print(f"  {name} done", file=sys.stderr)

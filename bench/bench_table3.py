@@ -13,7 +13,7 @@ measured in one run: phong-shadows, plt raw, plt vq, plt pca (8 bases), each wit
 default (splatting) visibility, and phong-shadows with ray-cast visibility (the renderer of
 the foundation issue). The ratio column is plt raw / phong-shadows of the same run.
 
-The stores hold AO textures (24 samples, 16x16, uint8): rendering cost does not depend on
+The stores hold AO textures (default samples, 16x16, uint8): rendering cost does not depend on
 what the texels hold. VQ is ``luxel compress --vq 16`` (fast), PCA ``--pca 8`` (uint8
 coefficients).
 

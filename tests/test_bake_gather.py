@@ -158,7 +158,8 @@ class _Stop(Exception):
 
 
 @pytest.mark.parametrize("phase", ["pre-pass", "final"])
-def test_interrupted_in_either_pass_resumes_bit_for_bit(tmp_path, monkeypatch, phase):
+def test_interrupted_in_either_pass_resumes_bit_for_bit(tmp_path, monkeypatch, capsys, phase):
+    from luxel.cli import main
     from luxel.store._bake import BakeWriter
 
     f = examples.cracked_block(6, 5, 4, seed=4)
@@ -192,6 +193,12 @@ def test_interrupted_in_either_pass_resumes_bit_for_bit(tmp_path, monkeypatch, p
         assert done.sum() == 2 and st.plt_status(0)["chunks_done"] == 0
     else:
         assert done.all() and st.plt_status(0)["chunks_done"] == 2
+    capsys.readouterr()
+    assert main(["info", str(out)]) == 0
+    n_chunks = st.plt_status(0)["n_chunks"]
+    line = capsys.readouterr().out
+    assert "gather, 3 + 6 samples" in line
+    assert f"(pre-pass: {int(done.sum())} of {n_chunks} chunks)" in line
     with pytest.raises(StoreError, match="incomplete"):
         st.plts(0)
     res = bake_to_store(out, m, **kw)

@@ -265,3 +265,37 @@ def test_crash_while_starting_bake(tmp_path: Path, monkeypatch) -> None:
     w2 = st.begin_bake(0, PARAMS, n=N, res=RES, chunk_size=CS)
     assert w2.resumed and w2.pending() == list(range(2, 16))
     assert not [e for e in os.listdir(tmp_path / "s.zarr/frames/00000") if e.startswith(".")]
+
+
+def test_prepass_lifecycle_and_full_disk(tmp_path: Path, monkeypatch) -> None:
+    import zarr.storage._local as local
+
+    st = _store(tmp_path)
+    w = st.begin_bake(0, PARAMS, n=N, res=RES, chunk_size=CS, prepass=True)
+    assert w.has_prepass and w.prepass_pending() == list(range(16))
+    with pytest.raises(StoreError, match="pre-pass has 16 of 16 chunks not written"):
+        w.read_prepass()
+    for k in range(15):
+        w.write_prepass_chunk(k, textures_for(k, *w.chunk_range(k)))
+    with pytest.raises(StoreError, match="NaN"):
+        s, e = w.chunk_range(15)
+        w.write_prepass_chunk(15, np.full((e - s, RES, RES), np.nan, np.float32))
+
+    def disk_full(path, *args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+    monkeypatch.setattr(local, "_put", disk_full)
+    with pytest.raises(StoreError, match=r"prepass.*pre-pass chunk 15.*No space left on device"):
+        w.write_prepass_chunk(15, textures_for(15, *w.chunk_range(15)))
+    monkeypatch.undo()
+    # Another process resumes: 15 chunks kept, float16 values read back as written.
+    w2 = ls.open(tmp_path / "s.zarr", "r+").begin_bake(0, PARAMS, n=N, res=RES, chunk_size=CS,
+                                                        prepass=True)
+    assert w2.resumed and w2.prepass_pending() == [15]
+    w2.write_prepass_chunk(15, textures_for(15, *w2.chunk_range(15)))
+    pre = w2.read_prepass()
+    np.testing.assert_array_equal(pre, _expected().astype(np.float16).astype(np.float32))
+    _bake_all(w2, range(16))
+    w2.finish()
+    assert not (tmp_path / "s.zarr" / "frames" / "00000" / "plts" / "prepass").exists()
+    assert ls.open(tmp_path / "s.zarr").plt_status(0)["complete"]

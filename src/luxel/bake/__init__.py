@@ -46,11 +46,11 @@ __all__ = ["bake", "bake_frame", "PLTs", "AmbientOcclusion", "DiffuseInterreflec
 
 #: Samples per texel when ``samples=None`` (and ``prepass_samples=None``): the smallest
 #: counts whose RMSE against a high-sample reference is no worse than 49 independent
-#: uniformly random samples per texel (measured by bench/bench_bake.py and
-#: bench/bench_di_gather.py on cracked blocks; see docs/bake.md). AO reaches the bar at 20
-#: and passes it with margin at 24; path-traced DI (3 bounces), whose later bounces are not
-#: stratified, at ~36; the gather at 6 pre-pass + 20 final samples.
-DEFAULT_SAMPLES = {"ao": 24, "di": 40, "di-gather": 20}
+#: uniformly random samples per texel, measured by ``bench/bench_bake.py`` on the 0.5M
+#: cracked block (300 particles, 3 seeds; docs/bake.md): AO meets the bar at 22 (20 misses
+#: by 2%); the gather (3 bounces) at 6 pre-pass + 20 final samples ((6, 16) and (4, 24)
+#: miss); the path tracer, whose later bounces are not stratified, at ~36 (40 kept).
+DEFAULT_SAMPLES = {"ao": 22, "di": 40, "di-gather": 20}
 DEFAULT_PREPASS_SAMPLES = 6
 ESTIMATORS = ("gather", "path")
 

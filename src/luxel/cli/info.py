@@ -74,8 +74,16 @@ def _store_info(args: argparse.Namespace) -> int:
                 what += f" bounces={m.get('bounces')} albedo={m.get('albedo')}"
             state = "complete" if status["chunks_done"] == status["n_chunks"] else \
                 f"incomplete: {status['chunks_done']} of {status['n_chunks']} chunks"
+            samples = f"{p.get('samples')} samples"
+            if p.get("estimator") == "gather" and p.get("prepass_samples"):
+                samples = f"gather, {p['prepass_samples']} + {p.get('samples')} samples"
+            elif p.get("estimator") == "path":
+                samples = f"path traced, {samples}"
+            if status.get("prepass") and state != "complete":
+                pre = status.get("prepass_chunks_done")
+                state += f" (pre-pass: {pre} of {status['n_chunks']} chunks)"
             plt = (f"PLTs {what}, {status['res']}x{status['res']} {status['dtype']}, "
-                   f"{p.get('samples')} samples, {state}")
+                   f"{samples}, {state}")
         reps = info["frames"][k]["reps"]
         print(f"frame {k:<5} {st.frame_n(k)} particles; {plt}" + (f"; reps {', '.join(reps)}" if reps else ""))
         for name, rep in reps.items():

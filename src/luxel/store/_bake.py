@@ -322,7 +322,8 @@ def begin_bake(store: "Store", frame: int, params: Mapping[str, Any], *, n: int,
 
 
 def plt_status(store: "Store", frame: int) -> dict[str, Any] | None:
-    """PLT attributes of ``frame`` plus ``chunks_done`` and ``bytes``; None without PLTs.
+    """PLT attributes of ``frame`` plus ``chunks_done`` and ``bytes`` (and, for a bake with a
+    pre-pass, ``prepass_chunks_done``); None without PLTs.
 
     ``complete`` is recomputed from the done flags (the flags are the truth; the attribute
     only records that ``finish`` ran).
@@ -335,6 +336,12 @@ def plt_status(store: "Store", frame: int) -> dict[str, Any] | None:
     done = np.asarray(g["done"][...], dtype=bool)
     attrs["chunks_done"] = int(done.sum())
     attrs["complete"] = bool(done.all())
+    if attrs.get("prepass"):
+        try:
+            pre = zarr.open_group(store.frame_dir(k) / PLTS / PREPASS, mode="r", zarr_format=3)
+            attrs["prepass_chunks_done"] = int(np.asarray(pre["done"][...], dtype=bool).sum())
+        except Exception:  # not started, or deleted when the bake finished
+            attrs["prepass_chunks_done"] = attrs["n_chunks"] if attrs["complete"] else 0
     attrs["bytes"] = _fs.disk_usage(store.frame_dir(k) / PLTS)
     return attrs
 
