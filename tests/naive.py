@@ -159,11 +159,14 @@ def bilinear_lookup(textures, i, n, param="latlong"):
             + fy * (1 - fx) * tex[i, r1, c0] + fy * fx * tex[i, r1, c1])
 
 
-def gather_monte_carlo(centers, radii, p, prev, albedo, samples, rng, param="latlong"):
+def gather_monte_carlo(centers, radii, p, prev, albedo, samples, rng, param="latlong",
+                       sun=None, sun_term=0.0):
     """Brute-force one-bounce gather of sphere p over the textures ``prev`` (N, h, w): the
     texel mean of sky (1) for escaping cosine-weighted rays from area-uniform points, else
     albedo x the bilinear lookup of ``prev`` at the point hit (independent random numbers,
-    brute-force nearest hit); 0 from points inside another sphere (buried)."""
+    brute-force nearest hit); 0 from points inside another sphere (buried). With ``sun`` (unit
+    direction), each sample also adds sun_term * max(n.s, 0) when a brute-force shadow ray
+    from the point meets nothing."""
     c = np.asarray(centers, np.float64)
     r = np.asarray(radii, np.float64)
     h, w = prev.shape[1:]
@@ -190,6 +193,10 @@ def gather_monte_carlo(centers, radii, p, prev, albedo, samples, rng, param="lat
             nh = (y - c[idx[hit]]) / r[idx[hit], None]
             nh /= np.linalg.norm(nh, axis=1, keepdims=True)
             val[hit] = albedo * bilinear_lookup(prev, idx[hit], nh, param)
+            if sun is not None:
+                s_dir = np.broadcast_to(np.asarray(sun, np.float64), (samples, 3))
+                lit, _ = ray_spheres(o, s_dir, c, r, skip=np.full(samples, p))
+                val += sun_term * np.maximum(n @ np.asarray(sun, np.float64), 0.0) * (lit < 0)
             dist2 = ((o[:, None, :] - c[None, :, :]) ** 2).sum(-1)
             dist2[:, p] = np.inf
             val[(dist2 < r[None, :] ** 2).any(axis=1)] = 0.0

@@ -38,11 +38,22 @@ def test_params_record_the_estimator_and_both_sample_counts():
 def test_bad_estimator_parameters(kw, match):
     with pytest.raises(BakeError, match=match):
         bake(examples.cube4(), DiffuseInterreflection(), progress=False, **kw)
+
+
+def test_estimator_rules():
+    f = examples.cube4()
     with pytest.raises(BakeError, match="pre-pass"):
-        bake(examples.cube4(), DiffuseInterreflection(bounces=0), prepass_samples=4,
-             progress=False)
+        bake(f, DiffuseInterreflection(bounces=0), prepass_samples=4, progress=False)
     with pytest.raises(BakeError, match="diffuse interreflection"):
-        bake(examples.cube4(), AmbientOcclusion(), estimator="gather", progress=False)
+        bake(f, AmbientOcclusion(), estimator="gather", progress=False)
+    # 0 bounces: one estimator (a single ray per sample), spelled "path", AO's sample count.
+    p = bake(f, DiffuseInterreflection(bounces=0), resolution=4, progress=False).params
+    assert (p["estimator"], p["samples"]) == ("path", 22) and "prepass_samples" not in p
+    # A sun too bright for the pre-pass's float16 is refused up front, not as inf later.
+    with pytest.raises(BakeError, match="float16"):
+        bake(f, DiffuseInterreflection(sun=Sun((0, 0, 1), irradiance=1e6)), progress=False)
+    bake(f, DiffuseInterreflection(bounces=1, sun=Sun((0, 0, 1), irradiance=1e6)),
+         resolution=4, samples=2, estimator="path", progress=False)
 
 
 def test_constant_prepass_is_exact():
@@ -81,26 +92,37 @@ def test_bake_is_prepass_then_gather():
     np.testing.assert_array_equal(got, want)
 
 
-@pytest.mark.parametrize("param", ["latlong", "equal-area"])
-def test_matches_brute_force_gather(param):
+@pytest.mark.parametrize("param, sun", [("latlong", None), ("equal-area", None),
+                                        ("latlong", (0.3, -0.4, 0.87))])
+def test_matches_brute_force_gather(param, sun):
     # The gather kernel against a NumPy gather (independent random numbers, brute-force
-    # nearest hit, np.arccos/np.arctan2 texture coordinates) over the same pre-pass.
+    # nearest hit and shadow rays, np.arccos/np.arctan2 texture coordinates) over the same
+    # pre-pass, in a gas whose spheres overlap (buried points) and shadow each other.
     f = examples.gas(30, 0.25, seed=3, polydispersity=0.3)[0]
     res, samples, albedo = 8, 256, 0.9
     acc = accel.build(f)
-    m = DiffuseInterreflection(bounces=1, albedo=albedo)
+    m = DiffuseInterreflection(bounces=1, albedo=albedo,
+                               sun=None if sun is None else Sun(sun, irradiance=2.0))
+    s_dir = None if sun is None else np.asarray(m.sun.direction)
+    sun_term = 0.0 if sun is None else 2.0 / np.pi
     rng = np.random.default_rng(1)
     # A pre-pass with structure in it (so that a wrong texel or sphere would show).
     prev = as_prepass(rng.random((len(f), res, res)).astype(np.float32))
     ours, _ = gather_chunk_textures(acc, m, 0, len(f), res, samples, 4, prev, param)
     for p in (0, 7, 19):
-        ref = gather_monte_carlo(f.positions, f.radii, p, prev, albedo, samples, rng, param)
+        ref = gather_monte_carlo(f.positions, f.radii, p, prev, albedo, samples, rng, param,
+                                 s_dir, sun_term)
         diff = ours[p] - ref
-        # Each sample is in [0, 1]: variance <= 1/4, so independent estimates of the same
-        # texel mean differ by noise of sd <= sqrt(2 / (4 S)).
-        sd = np.sqrt(2 * 0.25 / samples)
+        # Each sample is in [0, 1 + sun_term]: variance <= (1 + sun_term)^2 / 4, so
+        # independent estimates of the same texel mean differ by noise of
+        # sd <= (1 + sun_term) sqrt(2 / (4 S)).
+        sd = (1 + sun_term) * np.sqrt(2 * 0.25 / samples)
         assert abs(diff.mean()) < 4 * sd / res
         assert np.abs(diff).max() < 5 * sd
+    if sun is not None:  # the sun is there and shadowed: not a vacuous comparison
+        assert ours.max() > 1.2
+        sunny = ours[:, :2].mean(axis=(1, 2))  # the rows facing the (high) sun
+        assert sunny.min() < 0.8 * sunny.max()
 
 
 def test_converges_to_the_path_tracer():
@@ -250,3 +272,30 @@ def test_cli_estimator_options(tmp_path, capsys):
     assert main(["bake", str(inp), "-o", str(out), "--model", "di", "--bounces", "1",
                  "--res", "4", "--samples", "4", "--estimator", "path", "-q"]) != 0
     assert "use --force" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("started", [dict(model=AmbientOcclusion(), samples=24),
+                                     dict(model=DiffuseInterreflection(1), estimator="path")])
+def test_rerun_with_defaults_continues_with_the_bakes_own_sampling(tmp_path, started, capsys):
+    # A bake started with other sample counts (e.g. an older luxel's defaults) and
+    # interrupted: the same command with the defaults continues it, bit for bit.
+    f = examples.cracked_block(4, 4, 3, seed=0)
+    model = started["model"]
+    kw = dict(resolution=4, chunk_size=16)
+    ref = tmp_path / "ref.zarr"
+    create(ref, f)
+    bake_to_store(ref, progress=False, **started, **kw)
+    want, want_params = open_store(ref).plts(0)
+    out = tmp_path / "out.zarr"
+    create(out, f)
+    bake_to_store(out, progress=False, **started, **kw)
+    zarr.open_group(out / "frames" / "00000" / "plts", mode="r+")["done"][1] = False
+    res = bake_to_store(out, model, progress=True, **kw)  # defaults: samples=None, ...
+    assert res["chunks_baked"] == 1
+    assert "continuing with those" in capsys.readouterr().err
+    got, params = open_store(out).plts(0)
+    np.testing.assert_array_equal(got, want)
+    assert params["samples"] == want_params["samples"]
+    # An explicit, different count is still refused.
+    with pytest.raises(StoreError, match="use --force"):
+        bake_to_store(out, model, samples=5, progress=False, **kw)

@@ -39,7 +39,7 @@ from .bake.models import AmbientOcclusion, DiffuseInterreflection, Sun
 from .render import Camera, Phong, render, write_npy, write_png
 from .scene import Frame, Scene, examples
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["AmbientOcclusion", "Camera", "DiffuseInterreflection", "Frame", "Phong", "Scene",
            "Sun", "bake", "errors", "examples", "open", "read", "render", "show", "write_npy",

@@ -18,7 +18,8 @@ Two estimators for diffuse interreflection (``estimator=``):
 * ``"path"``: every sample follows one path of up to B reflections (next-event estimation
   of the sun at every vertex). No interpolation; the validation estimator.
 
-With 0 bounces both are the same single ray per sample (no pre-pass).
+With 0 bounces both are the same single ray per sample (no pre-pass), recorded as "path"
+with AO's default sample count.
 """
 
 from __future__ import annotations
@@ -146,29 +147,39 @@ def _check(model: Model, resolution: int, samples: int | None, seed: int,
     if sampler not in SAMPLERS:
         raise BakeError(f"sampler must be one of {list(SAMPLERS)}, got {sampler!r}")
     if isinstance(model, AmbientOcclusion):
-        if estimator not in (None, "path"):
-            raise BakeError(f"estimator {estimator!r} is for diffuse interreflection; "
-                            "ambient occlusion has one")
+        if estimator is not None:
+            raise BakeError(f"estimator (--estimator) {estimator!r} is for diffuse "
+                            "interreflection; ambient occlusion has a single estimator")
         if prepass_samples is not None:
-            raise BakeError("prepass_samples is for diffuse interreflection (the gather)")
+            raise BakeError("prepass_samples (--prepass-samples) is for diffuse "
+                            "interreflection (the gather)")
         s = DEFAULT_SAMPLES["ao"] if samples is None else _count("samples", samples)
         return Recipe(model, int(resolution), s, int(seed), parametrization, sampler, None, None)
     est = "gather" if estimator is None else estimator
     if est not in ESTIMATORS:
         raise BakeError(f"estimator must be one of {list(ESTIMATORS)}, got {estimator!r}")
+    if model.bounces == 0:
+        # Both estimators are then the same single ray per sample (AO with unlimited
+        # distance, plus the sun): one spelling, so that either resumes the other, and AO's
+        # sample count, which is what meets the bar for that estimator.
+        if prepass_samples is not None:
+            raise BakeError("bounces=0 has no pre-pass (a single ray per sample); leave "
+                            "prepass_samples (--prepass-samples) out")
+        s = DEFAULT_SAMPLES["ao"] if samples is None else _count("samples", samples)
+        return Recipe(model, int(resolution), s, int(seed), parametrization, sampler, "path",
+                      None)
     if est == "path":
         if prepass_samples is not None:
-            raise BakeError("prepass_samples is for estimator='gather'")
+            raise BakeError("prepass_samples (--prepass-samples) is for the gather estimator")
         s = DEFAULT_SAMPLES["di"] if samples is None else _count("samples", samples)
         return Recipe(model, int(resolution), s, int(seed), parametrization, sampler, est, None)
+    if model.scale() > float(np.finfo(np.float16).max):
+        raise BakeError(f"T can reach {model.scale():g} with this sun and sky, beyond the "
+                        "float16 range of the gather's pre-pass; use estimator='path' "
+                        "(--estimator path) or a brighter sky")
     s = DEFAULT_SAMPLES["di-gather"] if samples is None else _count("samples", samples)
-    pre = None
-    if model.bounces > 0:
-        pre = (DEFAULT_PREPASS_SAMPLES if prepass_samples is None
-               else _count("prepass_samples", prepass_samples))
-    elif prepass_samples is not None:
-        raise BakeError("bounces=0 has no pre-pass (the gather is then a single ray per "
-                        "sample); leave prepass_samples out")
+    pre = (DEFAULT_PREPASS_SAMPLES if prepass_samples is None
+           else _count("prepass_samples", prepass_samples))
     return Recipe(model, int(resolution), s, int(seed), parametrization, sampler, est, pre)
 
 

@@ -71,6 +71,8 @@ def bake_to_store(
     for k in ks:
         if not 0 <= k < st.n_frames:
             raise BakeError(f"{st.path}: frame {k} is out of range (the store has {st.n_frames})")
+    if not force and samples is None and estimator is None and prepass_samples is None:
+        recipe = _adopt_sampling(st, ks, recipe, progress)
     params = recipe.params()
     params.pop("luxel_version")  # recorded by the store; a newer luxel may resume
     writers = [st.begin_bake(k, _compatible(st, k, params), n=st.frame_n(k), res=resolution,
@@ -141,6 +143,47 @@ def bake_to_store(
             bar.close()
     return {"frames": ks, "chunks_baked": baked, "chunks_skipped": skipped, "rays": rays,
             "seconds": time.perf_counter() - t0}
+
+
+#: Parameters a bake takes by default when not given (they may change between versions).
+_SAMPLING = ("samples", "estimator", "prepass_samples")
+
+
+def _adopt_sampling(st, ks: list[int], recipe, progress: bool):
+    """The recipe with an existing bake's sample counts and estimator, when the caller left
+    them to their defaults and the bake is otherwise the same: rerunning the command that
+    started a bake continues it, even if a newer luxel has other defaults."""
+    for k in ks:
+        try:
+            old = st.plt_status(k)
+        except Exception:
+            return recipe  # damaged: begin_bake reports it
+        if old is None or not isinstance(old.get("params"), dict):
+            continue
+        p = old["params"]
+        new = recipe.params()
+        same = [f for f in set(p) | set(new) if f not in _SAMPLING + ("luxel_version",)]
+        if any(p.get(f) != new.get(f) for f in same) or int(old["res"]) != recipe.resolution:
+            return recipe
+        est = p.get("estimator", "path" if p.get("model") == "di" else None)
+        if (p.get("samples"), est, p.get("prepass_samples")) == (
+                recipe.samples, recipe.estimator, recipe.prepass_samples):
+            return recipe
+        try:
+            adopted = _check(recipe.model, recipe.resolution, p.get("samples"), recipe.seed,
+                             recipe.parametrization, recipe.sampler, est,
+                             p.get("prepass_samples"))
+        except BakeError:
+            return recipe
+        if progress:
+            what = (f"{adopted.prepass_samples} + {adopted.samples}" if adopted.gathers
+                    else str(adopted.samples))
+            print(f"luxel: {st.where(k)} was started with {what} samples"
+                  + (f" ({adopted.estimator})" if adopted.estimator else "")
+                  + "; continuing with those (give --samples/--estimator to choose, "
+                  "--force to start over)", file=sys.stderr)
+        return adopted
+    return recipe
 
 
 def _compatible(st, k: int, params: dict) -> dict:

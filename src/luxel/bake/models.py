@@ -70,8 +70,8 @@ class AmbientOcclusion:
 class DiffuseInterreflection:
     """Light from a uniform sky (radiance ``sky``) and an optional :class:`Sun`, reaching a
     point directly or after up to ``bounces`` diffuse reflections off other particles of
-    reflectance ``albedo``. Path traced: each sample follows one path of at most
-    ``bounces + 1`` rays, with the sun sampled at every vertex (next-event estimation).
+    reflectance ``albedo``. How it is estimated is the bake's choice (``estimator=``: a
+    gather over a (B-1)-bounce pre-pass by default, or full paths; see :mod:`luxel.bake`).
     """
 
     bounces: int = 3

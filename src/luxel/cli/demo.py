@@ -59,9 +59,12 @@ def run(args: argparse.Namespace) -> int:
         create(path, small)
     t1 = time.perf_counter()
     model = DiffuseInterreflection(bounces=3, albedo=0.8)
-    bake_to_store(path, model, samples=DEMO_SAMPLES, progress=not args.quiet)
+    # force: the demo's own store; a bake left there by another luxel (other defaults) is
+    # replaced, an identical one resumed or kept.
+    baked = bake_to_store(path, model, samples=DEMO_SAMPLES, progress=not args.quiet,
+                          force=True)["chunks_baked"]
     st = open_store(path)
-    if not {"pca8", "vq4"} <= set(st.reps(0)):
+    if baked or not {"pca8", "vq4"} <= set(st.reps(0)):
         compress_store(path, pca=8, vq=4, progress=not args.quiet)
     st = open_store(path)
     f = st.scene[0]
@@ -70,8 +73,11 @@ def run(args: argparse.Namespace) -> int:
     for rep in ("raw", "vq4", "pca8"):
         pngs.append(write_png(out / f"cracked_block_plt_{rep}.png",
                               render(st, cam, "plt", plts=rep, supersample=2)))
+    pp = st.plts(0)[1]
+    smp = (f"{pp['prepass_samples']} + {pp['samples']}" if pp.get("prepass_samples")
+           else str(pp["samples"]))
     print(f"luxel demo: {len(f)} particles baked (diffuse interreflection, 3 bounces, "
-          f"{DEMO_SAMPLES} samples per texel), compressed and rendered in "
+          f"{pp.get('estimator', 'path')}, {smp} samples per texel), compressed and rendered in "
           f"{time.perf_counter() - t1:.1f} s; store {path.resolve()}")
     for p in pngs:
         print(f"  {p.resolve()}")
