@@ -89,6 +89,25 @@ def texel_quadrature(i, j, h, w, n=24, param="latlong"):
     return np.stack([s * np.cos(pp), s * np.sin(pp), zz], axis=-1).reshape(-1, 3)
 
 
+def texel_rays(c, r, p, i, j, h, w, samples, rng, param="latlong"):
+    """(normals, origins, directions), each (samples, 3), of independent random samples of
+    texel (i, j) of sphere p: a point uniform in the texel's area, a cosine-weighted direction
+    (a uniform point on the unit sphere added to n: Malley's method in its sphere form)."""
+    if param == "equal-area":
+        zt, zb = 1 - 2 * i / h, 1 - 2 * (i + 1) / h
+    else:
+        zt, zb = np.cos(np.pi * i / h), np.cos(np.pi * (i + 1) / h)
+    z = zt + (zb - zt) * rng.random(samples)
+    phi = 2 * np.pi * (j + rng.random(samples)) / w
+    s = np.sqrt(1 - z**2)
+    n = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+    g = rng.normal(size=(samples, 3))
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    d = n + g
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return n, c[p] + r[p] * n, d
+
+
 def ao_monte_carlo(centers, radii, p, h, w, samples, rng, param="latlong"):
     """Brute-force AO texture (h, w) of sphere p by independent random samples: a point uniform
     in the texel's area, a cosine-weighted direction, a brute-force any-hit test."""
@@ -97,21 +116,7 @@ def ao_monte_carlo(centers, radii, p, h, w, samples, rng, param="latlong"):
     out = np.zeros((h, w))
     for i in range(h):
         for j in range(w):
-            if param == "equal-area":
-                zt, zb = 1 - 2 * i / h, 1 - 2 * (i + 1) / h
-            else:
-                zt, zb = np.cos(np.pi * i / h), np.cos(np.pi * (i + 1) / h)
-            z = zt + (zb - zt) * rng.random(samples)
-            phi = 2 * np.pi * (j + rng.random(samples)) / w
-            s = np.sqrt(1 - z**2)
-            n = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
-            # Cosine-weighted direction: a uniform point on the unit sphere added to n (Malley's
-            # method in its sphere form), normalised.
-            g = rng.normal(size=(samples, 3))
-            g /= np.linalg.norm(g, axis=1, keepdims=True)
-            d = n + g
-            d /= np.linalg.norm(d, axis=1, keepdims=True)
-            o = c[p] + r[p] * n
+            n, o, d = texel_rays(c, r, p, i, j, h, w, samples, rng, param)
             idx, _ = ray_spheres(o, d, c, r, skip=np.full(samples, p))
             out[i, j] = np.mean(idx < 0)
     return out
@@ -173,19 +178,7 @@ def gather_monte_carlo(centers, radii, p, prev, albedo, samples, rng, param="lat
     out = np.zeros((h, w))
     for i in range(h):
         for j in range(w):
-            if param == "equal-area":
-                zt, zb = 1 - 2 * i / h, 1 - 2 * (i + 1) / h
-            else:
-                zt, zb = np.cos(np.pi * i / h), np.cos(np.pi * (i + 1) / h)
-            z = zt + (zb - zt) * rng.random(samples)
-            phi = 2 * np.pi * (j + rng.random(samples)) / w
-            s = np.sqrt(1 - z**2)
-            n = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
-            g = rng.normal(size=(samples, 3))
-            g /= np.linalg.norm(g, axis=1, keepdims=True)
-            d = n + g
-            d /= np.linalg.norm(d, axis=1, keepdims=True)
-            o = c[p] + r[p] * n
+            n, o, d = texel_rays(c, r, p, i, j, h, w, samples, rng, param)
             idx, t = ray_spheres(o, d, c, r, skip=np.full(samples, p))
             val = np.ones(samples)
             hit = idx >= 0
