@@ -22,9 +22,10 @@ Prints, on a random subset of 300 particles of ``cracked_block(*block)`` and aga
 same 1024-sample path-traced reference as bench_bake.py (another seed): the RMSE of the
 49-iid bar, of the path tracer at 40 samples, and of the gather for each (pass-1, pass-2)
 sample count (mean of 3 pass-2 seeds); then the time of each part on 8 chunks of 512
-particles spread through the 0.5M block, scaled to the frame. Sky only, 3 bounces, albedo
-0.8, 16x16, 2 threads; ``--sun`` adds a directional light (then the lookup also carries
-the sun-lit part of T_{B-1}, with its shadow edges blurred by the 16x16 texels).
+particles spread through the 0.5M block, scaled to the frame. Sky only, 3 bounces
+(``--bounces``), albedo 0.8, 16x16, 2 threads; ``--sun`` adds a directional light (then the
+lookup also carries the sun-lit part of T_{B-1}, with its shadow edges blurred by the 16x16
+texels).
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ def main() -> None:
     ap.add_argument("--pass2", default="24,32", help="pass-2 sample counts, comma separated")
     ap.add_argument("--sun", default=None, help="X,Y,Z:E — add a sun (as luxel bake --sun)")
     ap.add_argument("--no-timing", action="store_true")
+    ap.add_argument("--bounces", type=int, default=BOUNCES, help="bounces (>= 1; default 3)")
     a = ap.parse_args()
     dims = tuple(int(x) for x in a.block.split(","))
     f = examples.cracked_block(*dims)[0]
@@ -78,11 +80,12 @@ def main() -> None:
     if a.sun:
         d, e = a.sun.split(":")
         sun = luxel.Sun(tuple(float(x) for x in d.split(",")), float(e))
-    full = DiffuseInterreflection(bounces=BOUNCES, albedo=ALBEDO, sun=sun)
-    prev = DiffuseInterreflection(bounces=BOUNCES - 1, albedo=ALBEDO, sun=sun)
+    bounces = a.bounces
+    full = DiffuseInterreflection(bounces=bounces, albedo=ALBEDO, sun=sun)
+    prev = DiffuseInterreflection(bounces=bounces - 1, albedo=ALBEDO, sun=sun)
     nb = neighbours_for(acc, full)
     print(f"# bench_di_gather — {time.strftime('%Y-%m-%d')} — commit {commit()}")
-    print(f"# machine: {machine()}; cracked_block{dims}, {n} particles, DI {BOUNCES} bounces, "
+    print(f"# machine: {machine()}; cracked_block{dims}, {n} particles, DI {bounces} bounces, "
           f"albedo {ALBEDO}, sky{' + ' + str(sun) if sun else ' only'}, {RES}x{RES}, "
           f"{luxel.config.get_threads()} threads")
     idx = np.sort(np.random.default_rng(5).choice(n, 300, replace=False))
@@ -133,8 +136,8 @@ def main() -> None:
     ga(2)
     texels = 8 * ch * RES * RES
     rows = []
-    jobs = [("path traced, 3 bounces, 40 samples", lambda: pt(full, 40))]
-    jobs += [(f"pass 1: 2 bounces, {s1} samples", lambda s1=s1: pt(prev, s1))
+    jobs = [(f"path traced, {bounces} bounces, 40 samples", lambda: pt(full, 40))]
+    jobs += [(f"pass 1: {bounces - 1} bounces, {s1} samples", lambda s1=s1: pt(prev, s1))
              for s1 in (int(x) for x in a.pass1.split(","))]
     jobs += [(f"pass 2: 1 ray, {s2} samples", lambda s2=s2: ga(s2))
              for s2 in (int(x) for x in a.pass2.split(","))]
