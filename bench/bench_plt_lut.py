@@ -30,7 +30,8 @@ import luxel  # noqa: E402
 from luxel._sphere import EQUAL_AREA, _taps  # noqa: E402
 from luxel.config import njit, pjit, threads  # noqa: E402
 from luxel.render import bricks_for  # noqa: E402
-from luxel.render._plt import _background_row, _row_coords, plt_raw_kernel  # noqa: E402
+from luxel.render._plt import (_background_row, _row_coords, plt_raw_kernel,  # noqa: E402
+                               row_offsets)
 from luxel.render._raster import raster_visibility  # noqa: E402
 from luxel.render._raycast import band_order  # noqa: E402
 from luxel.render.plt import load_plts  # noqa: E402
@@ -54,24 +55,7 @@ def build_lut(n: int, th: int, tw: int, param: int) -> np.ndarray:
 
 @njit
 def _row_coords_lut(raster, hits, depth, centers, row, lut, nl, cols, a, b, c):
-    h, w = hits.shape
-    v = 1.0 - (row + 0.5) * (2.0 / h)
-    m = 0
-    for col in range(w):
-        if hits[row, col] >= 0:
-            cols[m] = col
-            m += 1
-    for q in range(m):
-        col = cols[q]
-        i = hits[row, col]
-        u = (col + 0.5) * (2.0 / w) - 1.0
-        dx = raster[3] + raster[6] * u + raster[9] * v
-        dy = raster[4] + raster[7] * u + raster[10] * v
-        dz = raster[5] + raster[8] * u + raster[11] * v
-        s = depth[row, col] / math.sqrt(dx * dx + dy * dy + dz * dz)
-        a[q] = raster[0] + s * dx - centers[i, 0]
-        b[q] = raster[1] + s * dy - centers[i, 1]
-        c[q] = raster[2] + s * dz - centers[i, 2]
+    m = row_offsets(raster, hits, depth, centers, row, cols, a, b, c)
     half = 0.5 * nl
     for q in range(m):
         x = a[q]

@@ -13,8 +13,8 @@ Two estimators for diffuse interreflection (``estimator=``):
   path-traces the (B-1)-bounce textures of every particle with few samples
   (``prepass_samples``), rounded to float16; the final pass then traces one nearest-hit
   ray per sample and looks the hit point up bilinearly in the pre-pass texture of the
-  sphere it hit. At 3 bounces and the default counts that is ~36 rays per texel against the
-  path tracer's ~140, with less noise (docs/bake.md).
+  sphere it hit. At 3 bounces and the default counts that is 37 rays per texel against the
+  path tracer's 140 (measured on the 0.5M block), with less noise (docs/bake.md).
 * ``"path"``: every sample follows one path of up to B reflections (next-event estimation
   of the sun at every vertex). No interpolation; the validation estimator.
 
@@ -146,6 +146,10 @@ def _check(model: Model, resolution: int, samples: int | None, seed: int,
         raise BakeError(f"parametrization must be one of {list(PARAMETRIZATIONS)}, got {parametrization!r}")
     if sampler not in SAMPLERS:
         raise BakeError(f"sampler must be one of {list(SAMPLERS)}, got {sampler!r}")
+    def recipe(s: int | None, default: int, est: str | None, pre: int | None = None) -> Recipe:
+        s = default if s is None else _count("samples", s)
+        return Recipe(model, int(resolution), s, int(seed), parametrization, sampler, est, pre)
+
     if isinstance(model, AmbientOcclusion):
         if estimator is not None:
             raise BakeError(f"estimator (--estimator) {estimator!r} is for diffuse "
@@ -153,8 +157,7 @@ def _check(model: Model, resolution: int, samples: int | None, seed: int,
         if prepass_samples is not None:
             raise BakeError("prepass_samples (--prepass-samples) is for diffuse "
                             "interreflection (the gather)")
-        s = DEFAULT_SAMPLES["ao"] if samples is None else _count("samples", samples)
-        return Recipe(model, int(resolution), s, int(seed), parametrization, sampler, None, None)
+        return recipe(samples, DEFAULT_SAMPLES["ao"], None)
     est = "gather" if estimator is None else estimator
     if est not in ESTIMATORS:
         raise BakeError(f"estimator must be one of {list(ESTIMATORS)}, got {estimator!r}")
@@ -165,22 +168,18 @@ def _check(model: Model, resolution: int, samples: int | None, seed: int,
         if prepass_samples is not None:
             raise BakeError("bounces=0 has no pre-pass (a single ray per sample); leave "
                             "prepass_samples (--prepass-samples) out")
-        s = DEFAULT_SAMPLES["ao"] if samples is None else _count("samples", samples)
-        return Recipe(model, int(resolution), s, int(seed), parametrization, sampler, "path",
-                      None)
+        return recipe(samples, DEFAULT_SAMPLES["ao"], "path")
     if est == "path":
         if prepass_samples is not None:
             raise BakeError("prepass_samples (--prepass-samples) is for the gather estimator")
-        s = DEFAULT_SAMPLES["di"] if samples is None else _count("samples", samples)
-        return Recipe(model, int(resolution), s, int(seed), parametrization, sampler, est, None)
+        return recipe(samples, DEFAULT_SAMPLES["di"], est)
     if model.scale() > float(np.finfo(np.float16).max):
         raise BakeError(f"T can reach {model.scale():g} with this sun and sky, beyond the "
                         "float16 range of the gather's pre-pass; use estimator='path' "
                         "(--estimator path) or a brighter sky")
-    s = DEFAULT_SAMPLES["di-gather"] if samples is None else _count("samples", samples)
     pre = (DEFAULT_PREPASS_SAMPLES if prepass_samples is None
            else _count("prepass_samples", prepass_samples))
-    return Recipe(model, int(resolution), s, int(seed), parametrization, sampler, est, pre)
+    return recipe(samples, DEFAULT_SAMPLES["di-gather"], est, pre)
 
 
 #: Particles handed to a thread at a time: dynamic scheduling, because a particle on the

@@ -71,11 +71,12 @@ def bake_to_store(
     for k in ks:
         if not 0 <= k < st.n_frames:
             raise BakeError(f"{st.path}: frame {k} is out of range (the store has {st.n_frames})")
+    old = {k: _old_params(st, k) for k in ks}
     if not force and samples is None and estimator is None and prepass_samples is None:
-        recipe = _adopt_sampling(st, ks, recipe, progress)
+        recipe = _adopt_sampling(st, old, recipe, progress)
     params = recipe.params()
     params.pop("luxel_version")  # recorded by the store; a newer luxel may resume
-    writers = [st.begin_bake(k, _compatible(st, k, params), n=st.frame_n(k), res=resolution,
+    writers = [st.begin_bake(k, _compatible(old[k], params), n=st.frame_n(k), res=resolution,
                              dtype=dtype, scale=model.scale(), chunk_size=chunk_size,
                              force=force, prepass=recipe.gathers) for k in ks]
     todo = []
@@ -149,29 +150,42 @@ def bake_to_store(
 _SAMPLING = ("samples", "estimator", "prepass_samples")
 
 
-def _adopt_sampling(st, ks: list[int], recipe, progress: bool):
+def _old_params(st, k: int) -> dict | None:
+    """The parameters of frame ``k``'s existing bake (None: none, or damaged — then
+    begin_bake reports it), with the estimator spelled out: stores made before the gather
+    existed path-traced DI without saying so."""
+    try:
+        status = st.plt_status(k)
+    except Exception:
+        return None
+    if status is None or not isinstance(status.get("params"), dict):
+        return None
+    p = dict(status["params"], res=status["res"])
+    if p.get("model") == "di" and "estimator" not in p:
+        p["estimator"] = "path"
+        p["_estimator_implied"] = True
+    return p
+
+
+def _adopt_sampling(st, old: dict, recipe, progress: bool):
     """The recipe with an existing bake's sample counts and estimator, when the caller left
     them to their defaults and the bake is otherwise the same: rerunning the command that
-    started a bake continues it, even if a newer luxel has other defaults."""
-    for k in ks:
-        try:
-            old = st.plt_status(k)
-        except Exception:
-            return recipe  # damaged: begin_bake reports it
-        if old is None or not isinstance(old.get("params"), dict):
+    started a bake continues it, even if a newer luxel has other defaults. ``old``: frame ->
+    :func:`_old_params`."""
+    for k, p in old.items():
+        if p is None:
             continue
-        p = old["params"]
         new = recipe.params()
-        same = [f for f in set(p) | set(new) if f not in _SAMPLING + ("luxel_version",)]
-        if any(p.get(f) != new.get(f) for f in same) or int(old["res"]) != recipe.resolution:
+        same = [f for f in set(p) | set(new)
+                if f not in _SAMPLING + ("luxel_version", "res", "_estimator_implied")]
+        if any(p.get(f) != new.get(f) for f in same) or int(p["res"]) != recipe.resolution:
             return recipe
-        est = p.get("estimator", "path" if p.get("model") == "di" else None)
-        if (p.get("samples"), est, p.get("prepass_samples")) == (
-                recipe.samples, recipe.estimator, recipe.prepass_samples):
+        key = (p.get("samples"), p.get("estimator"), p.get("prepass_samples"))
+        if key == (recipe.samples, recipe.estimator, recipe.prepass_samples):
             return recipe
         try:
             adopted = _check(recipe.model, recipe.resolution, p.get("samples"), recipe.seed,
-                             recipe.parametrization, recipe.sampler, est,
+                             recipe.parametrization, recipe.sampler, p.get("estimator"),
                              p.get("prepass_samples"))
         except BakeError:
             return recipe
@@ -186,18 +200,11 @@ def _adopt_sampling(st, ks: list[int], recipe, progress: bool):
     return recipe
 
 
-def _compatible(st, k: int, params: dict) -> dict:
-    """``params`` as an existing bake of frame ``k`` spells them when they mean the same:
-    stores made before the gather estimator existed path-traced DI without saying so."""
-    if params.get("estimator") != "path":
-        return params
-    try:
-        old = st.plt_status(k)
-    except Exception:
-        return params  # damaged: begin_bake reports it
-    if old is not None and isinstance(old.get("params"), dict):
-        if old["params"].get("model") == "di" and "estimator" not in old["params"]:
-            return {f: v for f, v in params.items() if f != "estimator"}
+def _compatible(old: dict | None, params: dict) -> dict:
+    """``params`` as the existing bake ``old`` (:func:`_old_params`) spells them when they
+    mean the same: without the estimator, for a store that path-traced DI without saying so."""
+    if old is not None and old.get("_estimator_implied") and params.get("estimator") == "path":
+        return {f: v for f, v in params.items() if f != "estimator"}
     return params
 
 

@@ -30,15 +30,10 @@ from ..config import njit, pjit
 from ._raycast import primary_dir
 
 
-@njit
-def _row_coords(raster, hits, depth, centers, row, th, tw, param, cols, a, b, c):
-    """Texture coordinates of the foreground pixels of one image row.
-
-    Writes their columns to ``cols[:m]`` and their continuous (row, col) texture coordinates
-    (see :func:`texcoord`) to ``a[:m]``, ``b[:m]`` (``c`` is scratch); returns m. Three loops
-    over compacted arrays instead of one over pixels: the last one (the two arctangents) has
-    no gathers and no branches, and LLVM vectorises it (measured 1.6x on the whole kernel).
-    """
+@njit(inline="always")
+def row_offsets(raster, hits, depth, centers, row, cols, a, b, c):
+    """The foreground pixels of one image row: their columns to ``cols[:m]`` and the visible
+    point's offset from its sphere's centre to ``a, b, c[:m]`` (unnormalised); returns m."""
     h, w = hits.shape
     v = 1.0 - (row + 0.5) * (2.0 / h)
     m = 0
@@ -59,6 +54,19 @@ def _row_coords(raster, hits, depth, centers, row, th, tw, param, cols, a, b, c)
         a[q] = raster[0] + s * dx - centers[i, 0]
         b[q] = raster[1] + s * dy - centers[i, 1]
         c[q] = raster[2] + s * dz - centers[i, 2]
+    return m
+
+
+@njit
+def _row_coords(raster, hits, depth, centers, row, th, tw, param, cols, a, b, c):
+    """Texture coordinates of the foreground pixels of one image row.
+
+    Writes their columns to ``cols[:m]`` and their continuous (row, col) texture coordinates
+    (see :func:`texcoord`) to ``a[:m]``, ``b[:m]`` (``c`` is scratch); returns m. Three loops
+    over compacted arrays instead of one over pixels: the last one (the two arctangents) has
+    no gathers and no branches, and LLVM vectorises it (measured 1.6x on the whole kernel).
+    """
+    m = row_offsets(raster, hits, depth, centers, row, cols, a, b, c)
     if param == EQUAL_AREA:
         for q in range(m):
             x = a[q]
