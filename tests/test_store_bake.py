@@ -294,7 +294,13 @@ def test_prepass_lifecycle_and_full_disk(tmp_path: Path, monkeypatch) -> None:
     assert w2.resumed and w2.prepass_pending() == [15]
     w2.write_prepass_chunk(15, textures_for(15, *w2.chunk_range(15)))
     pre = w2.read_prepass()
-    np.testing.assert_array_equal(pre, _expected().astype(np.float16).astype(np.float32))
+    # What the store gives back is what the in-memory bake feeds its gather (bake.as_prepass),
+    # bit for bit: resumed and uninterrupted bakes read the same pre-pass.
+    from luxel.bake import as_prepass
+
+    tiny = _expected() * 1e-9  # below float16's range: 0 in both
+    np.testing.assert_array_equal(pre, as_prepass(_expected()))
+    np.testing.assert_array_equal(as_prepass(tiny), np.zeros_like(tiny))
     _bake_all(w2, range(16))
     w2.finish()
     assert not (tmp_path / "s.zarr" / "frames" / "00000" / "plts" / "prepass").exists()
