@@ -18,6 +18,9 @@ export class RemoteRenderer {
     this.onerror = null;
     this.onclose = null;
     this.id = 0;
+    // Replies are decoded one after another: createImageBitmap may finish out of order,
+    // and a reply to an older request drawn after a newer one would leave a stale frame.
+    this.queue = Promise.resolve();
     this.connect();
   }
 
@@ -28,7 +31,10 @@ export class RemoteRenderer {
       ws.onopen = () => { this.ws = ws; resolve(); this.flush(); };
       ws.onerror = () => reject(new Error('the server-side renderer is unreachable'));
       ws.onclose = () => { this.ws = null; this.inFlight = 0; if (this.onclose) this.onclose(); };
-      ws.onmessage = (ev) => this.receive(ev.data);
+      ws.onmessage = (ev) => {
+        this.queue = this.queue.then(() => this.receive(ev.data))
+          .catch((e) => { if (this.onerror) this.onerror(e.message || String(e)); });
+      };
     });
     return this.ready;
   }
@@ -52,7 +58,7 @@ export class RemoteRenderer {
     try {
       if (header.error) {
         if (this.onerror) this.onerror(header.error);
-      } else {
+      } else if (!this.last || header.id > this.last.id) {
         const blob = new Blob([new Uint8Array(buf, 4 + n)], { type: `image/${header.format}` });
         const bmp = await createImageBitmap(blob);
         if (this.canvas.width !== bmp.width || this.canvas.height !== bmp.height) {
