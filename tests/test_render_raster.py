@@ -103,6 +103,10 @@ def test_bricks_hold_every_sphere_once():
     f = examples.cracked_block(10, 9, 7, seed=0)[0]
     b = build_bricks(f.positions, f.radii)
     assert np.array_equal(np.sort(b.ids), np.arange(len(f)))
+    # The rows are the scene's own float32 numbers, exactly.
+    assert b.spheres.dtype == np.float32
+    assert np.array_equal(b.spheres[:, :3], f.positions[b.ids])
+    assert np.array_equal(b.spheres[:, 3], f.radii[b.ids])
     # Within brick c, octant o (bit 0: x, 1: y, 2: z above the brick's centre) holds rows
     # sub[8c+o]:sub[8c+o+1]; the brick's rows are start[c]:start[c+1].
     assert np.array_equal(b.start, b.sub[::8])
@@ -117,7 +121,7 @@ def test_bricks_hold_every_sphere_once():
     for c in range(len(b.start) - 1):
         s, e = b.start[c], b.start[c + 1]
         if e > s:
-            sp = b.spheres[s:e]
+            sp = b.spheres[s:e].astype(np.float64)  # the bounds are float64 sums
             assert (sp[:, :3] - sp[:, 3:] >= b.blo[c] - 1e-12).all()
             assert (sp[:, :3] + sp[:, 3:] <= b.bhi[c] + 1e-12).all()
 

@@ -26,6 +26,7 @@ import numpy as np
 # The lookup's geometry lives in _sphere (the bake's gather reads textures too); re-exported.
 from .._sphere import (EQUAL_AREA, TWO_PI, _taps, atan2_fast, bilinear_taps,  # noqa: F401
                        texcoord)
+from .._intrinsics import prefetch
 from ..config import njit, pjit
 from ._raycast import primary_dir
 
@@ -90,6 +91,27 @@ def _row_coords(raster, hits, depth, centers, row, th, tw, param, cols, a, b, c)
     return m
 
 
+@njit(inline="always")
+def _prefetch_row(hits, row, index, rows, colors, centers):
+    """Start loading what the lookups of one image row will read: for each run of pixels of
+    one particle i, its colour and centre and every cache line of ``rows[index[i]]`` (its
+    texture, or its PCA coefficients). Issued before the row's geometry, so the loads
+    overlap that arithmetic instead of each waiting on the one before in the lookup loop."""
+    step = max(1, 64 // rows.itemsize)
+    n = rows.shape[1]
+    last = -1
+    for col in range(hits.shape[1]):
+        i = hits[row, col]
+        if i >= 0 and i != last:
+            last = i
+            prefetch(colors, i, 0)
+            prefetch(centers, i, 0)
+            k = index[i]
+            if k >= 0:
+                for o in range(0, n, step):
+                    prefetch(rows, k, o)
+
+
 @njit
 def _background_row(hits, row, background, image):
     for col in range(hits.shape[1]):
@@ -112,6 +134,7 @@ def plt_raw_kernel(raster, hits, depth, centers, colors, background, tex, index,
         cc = np.empty(w)
         sc = np.empty(w)
         for row in range(b * band, min((b + 1) * band, h)):
+            _prefetch_row(hits, row, index, tex, colors, centers)
             _background_row(hits, row, background, image)
             m = _row_coords(raster, hits, depth, centers, row, th, tw, param, cols, rr, cc, sc)
             for q in range(m):
@@ -144,6 +167,7 @@ def plt_pca_kernel(raster, hits, depth, centers, colors, background, planes, coe
         cc = np.empty(w)
         sc = np.empty(w)
         for row in range(b * band, min((b + 1) * band, h)):
+            _prefetch_row(hits, row, index, coef, colors, centers)
             _background_row(hits, row, background, image)
             m = _row_coords(raster, hits, depth, centers, row, th, tw, param, cols, rr, cc, sc)
             for q in range(m):

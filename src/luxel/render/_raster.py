@@ -43,11 +43,14 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from .._intrinsics import prefetch
 from ..config import njit, pjit
 
 TILE = 8        # tile edge for the max-depth buffer, pixels
 BAND = 32       # band height, rows; a multiple of TILE
 PER_BRICK = 8.0  # target sphere centres per brick
+PF_FAR = 16     # prefetch distances in a band's brick list, items
+PF_NEAR = 8
 
 
 class Bricks(NamedTuple):
@@ -62,7 +65,8 @@ class Bricks(NamedTuple):
     start       i64 (C+1,)    spheres of brick c are rows start[c]:start[c+1] below
     sub         i64 (8C+1,)   within brick c, the spheres of octant o (bit 0: x, 1: y, 2: z
                               above the brick's centre) are rows sub[8c+o]:sub[8c+o+1]
-    spheres     f64 (N, 4)    (x, y, z, r), brick by brick
+    spheres     f32 (N, 4)    (x, y, z, r), brick by brick (the scene's own float32 values:
+                              half the bytes of float64 for the same numbers)
     ids         i32 (N,)      sphere index of each row
     blo, bhi    f64 (C, 3)    tight bounds of each brick's spheres (radii included)
     ==========  ============  ==============================================================
@@ -106,10 +110,10 @@ def _fill(centers, radii, order, start, spheres, ids, blo, bhi):
             ids[k] = i
             for a in range(3):
                 x = np.float64(centers[i, a])
-                spheres[k, a] = x
+                spheres[k, a] = centers[i, a]
                 blo[c, a] = min(blo[c, a], x - r)
                 bhi[c, a] = max(bhi[c, a], x + r)
-            spheres[k, 3] = r
+            spheres[k, 3] = radii[i]
 
 
 def build_bricks(centers: np.ndarray, radii: np.ndarray, per_brick: float = PER_BRICK) -> Bricks:
@@ -120,7 +124,7 @@ def build_bricks(centers: np.ndarray, radii: np.ndarray, per_brick: float = PER_
     if n == 0:
         z3 = np.zeros(3)
         return Bricks(z3, np.ones(3), np.ones(3, np.int64), np.zeros(2, np.int64),
-                      np.zeros(9, np.int64), np.zeros((0, 4)), np.zeros(0, np.int32),
+                      np.zeros(9, np.int64), np.zeros((0, 4), np.float32), np.zeros(0, np.int32),
                       np.zeros((1, 3)), np.zeros((1, 3)))
     lo = c.min(axis=0).astype(np.float64)
     hi = c.max(axis=0).astype(np.float64)
@@ -138,7 +142,7 @@ def build_bricks(centers: np.ndarray, radii: np.ndarray, per_brick: float = PER_
     sub = np.zeros(8 * nb + 1, np.int64)
     np.cumsum(np.bincount(key, minlength=8 * nb), out=sub[1:])
     start = np.ascontiguousarray(sub[::8])
-    spheres = np.empty((n, 4))
+    spheres = np.empty((n, 4), np.float32)
     ids = np.empty(n, np.int32)
     blo = np.empty((nb, 3))
     bhi = np.empty((nb, 3))
@@ -321,7 +325,7 @@ def _tile_max(depth, row0, col0, w):
     return m
 
 
-@njit
+@njit(inline="always")
 def _occluded(depth, tmax, dirty, r0, x0, x1, y0, y1, nearest, w):
     """True when every pixel of rows y0..y1, columns x0..x1 (band rows start at r0) already
     has a depth below ``nearest``; tiles are refreshed on demand."""
@@ -335,7 +339,7 @@ def _occluded(depth, tmax, dirty, r0, x0, x1, y0, y1, nearest, w):
     return True
 
 
-@njit
+@njit(inline="always")
 def _sphere_rect(qx, qy, qz, r, cam, h, w):
     """Inclusive pixel bounds (x0, x1, y0, y1) of a sphere (centre q relative to the eye);
     x0 > x1 when it is wholly behind the eye. Exact perspective bounds of the silhouette."""
@@ -378,6 +382,11 @@ def _raster_bands(b, raster, rect, near, bstart, items, order, band, hits, depth
     a1 = raster[4] + raster[7] * cu + raster[10] * cv
     a2 = raster[5] + raster[8] * cu + raster[11] * cv
     ntx = (w + TILE - 1) // TILE
+    # 2-D views of the per-brick arrays for prefetch().
+    near2 = near.reshape((near.shape[0], 1))
+    start2 = b.start.reshape((b.start.shape[0], 1))
+    sub2 = b.sub.reshape((b.sub.shape[0], 1))
+    ids2 = b.ids.reshape((b.ids.shape[0], 1))
     for oi in numba.prange(order.shape[0]):
         q = order[oi]
         r0 = q * band
@@ -390,6 +399,21 @@ def _raster_bands(b, raster, rect, near, bstart, items, order, band, hits, depth
         dirty = np.zeros(((band + TILE - 1) // TILE, ntx), np.bool_)
         for it in range(bstart[q], bstart[q + 1]):
             c = items[it]
+            # The band's bricks are scattered in memory: start loading the record of the
+            # brick PF_FAR items ahead, and the spheres of the one PF_NEAR ahead (the record
+            # loaded by then), most of them never read (hidden bricks), cheap when unused.
+            if it + PF_FAR < bstart[q + 1]:
+                cf = items[it + PF_FAR]
+                prefetch(rect, cf, 0)
+                prefetch(near2, cf, 0)
+                prefetch(start2, cf, 0)
+            if it + PF_NEAR < bstart[q + 1]:
+                cn = items[it + PF_NEAR]
+                kn = b.start[cn]
+                prefetch(b.spheres, kn, 0)
+                prefetch(b.spheres, kn + 4, 0)
+                prefetch(sub2, 8 * cn, 0)
+                prefetch(ids2, kn, 0)
             y0 = max(rect[c, 2], r0)
             y1 = min(rect[c, 3], r1 - 1)
             if _occluded(depth, tmax, dirty, r0, rect[c, 0], rect[c, 1], y0, y1, near[c], w):
@@ -404,10 +428,10 @@ def _raster_bands(b, raster, rect, near, bstart, items, order, band, hits, depth
             for so in range(8):
                 o = 8 * c + (so ^ flip)
                 for k in range(b.sub[o], b.sub[o + 1]):
-                    qx = b.spheres[k, 0] - ex
-                    qy = b.spheres[k, 1] - ey
-                    qz = b.spheres[k, 2] - ez
-                    rad = b.spheres[k, 3]
+                    qx = np.float64(b.spheres[k, 0]) - ex
+                    qy = np.float64(b.spheres[k, 1]) - ey
+                    qz = np.float64(b.spheres[k, 2]) - ez
+                    rad = np.float64(b.spheres[k, 3])
                     sx0, sx1, sy0, sy1 = _sphere_rect(qx, qy, qz, rad, cam, h, w)
                     sy0 = max(sy0, r0)
                     sy1 = min(sy1, r1 - 1)
@@ -471,10 +495,10 @@ def eye_inside(b, x, y, z):
         if (b.blo[c, 0] <= x <= b.bhi[c, 0] and b.blo[c, 1] <= y <= b.bhi[c, 1]
                 and b.blo[c, 2] <= z <= b.bhi[c, 2]):
             for k in range(b.start[c], b.start[c + 1]):
-                dx = b.spheres[k, 0] - x
-                dy = b.spheres[k, 1] - y
-                dz = b.spheres[k, 2] - z
-                r = b.spheres[k, 3]
+                dx = np.float64(b.spheres[k, 0]) - x
+                dy = np.float64(b.spheres[k, 1]) - y
+                dz = np.float64(b.spheres[k, 2]) - z
+                r = np.float64(b.spheres[k, 3])
                 if dx * dx + dy * dy + dz * dz < r * r:
                     return b.ids[k]
     return -1
