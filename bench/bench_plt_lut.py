@@ -30,11 +30,28 @@ import luxel  # noqa: E402
 from luxel._sphere import EQUAL_AREA, _taps  # noqa: E402
 from luxel.config import njit, pjit, threads  # noqa: E402
 from luxel.render import bricks_for  # noqa: E402
-from luxel.render._plt import (_background_row, _row_coords, plt_raw_kernel,  # noqa: E402
-                               row_offsets)
+from luxel.render._plt import _angles, plt_raw_kernel, row_offsets  # noqa: E402
 from luxel.render._raster import raster_visibility  # noqa: E402
 from luxel.render._raycast import band_order  # noqa: E402
 from luxel.render.plt import load_plts  # noqa: E402
+
+
+@njit
+def _background_row(hits, row, background, image):
+    for col in range(hits.shape[1]):
+        if hits[row, col] < 0:
+            image[row, col, 0] = background[0]
+            image[row, col, 1] = background[1]
+            image[row, col, 2] = background[2]
+
+
+@njit
+def _row_coords(raster, hits, depth, centers, row, th, tw, param, cols, a, b, c):
+    """Texture coordinates of one row's foreground pixels from the depth buffer (the
+    renderer's two-pass geometry before session 5's fused kernels)."""
+    m = row_offsets(raster, hits, depth, centers, row, cols, a, b, c)
+    _angles(m, th, tw, param, a, b, c)
+    return m
 
 
 def build_lut(n: int, th: int, tw: int, param: int) -> np.ndarray:

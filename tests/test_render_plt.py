@@ -11,6 +11,7 @@ from luxel import compress
 from luxel.errors import RenderError
 from luxel.render import load_plts, plt_source
 from luxel.render._plt import atan2_fast, bilinear_taps, texcoord
+from luxel.render.plt import KIND_PCA
 from luxel.scene import Frame, examples
 from tests.naive import render_plt
 
@@ -52,6 +53,58 @@ def test_matches_brute_force(param, threads):
     # The polynomial arctangent is good to 4e-8 rad: texture values agree to ~1e-6.
     assert np.abs(img - ref)[same].max() < 2e-5
     assert np.array_equal(img[hits < 0], np.ones(((hits < 0).sum(), 3), np.float32))
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_fused_splat_and_lookup_equal_the_two_passes(threads):
+    """render() splats and shades each band in one kernel (splat_plt_raw / _pca), from the
+    offsets the splat kept; the image is that of raster_visibility then plt_raw_kernel /
+    plt_pca_kernel (same hits; offsets rounded to float32: T within 2e-6), for every
+    representation kind, and the ray-cast visibility gives the same picture."""
+    from luxel.render import _plt, bricks_for
+    from luxel.render._raster import raster_visibility
+    from luxel.render._raycast import band_order
+
+    scene = examples.cracked_block(9, 8, 7, seed=3)
+    f = scene[0]
+    cam = luxel.Camera.fit(scene, direction=(-1, 1.2, -0.8), width=90, height=70)
+    tex = _textures(len(f))
+    tex[::4] = 0.0
+    cols = _colors(len(f))
+    bg = np.array([0.2, 0.3, 0.4])
+    for rep in (tex, compress.cull(tex), compress.vq(tex, ratio=4, codebook="uint8"),
+                compress.pca(tex, k=5, coefficients="uint8")):
+        src = plt_source(rep)
+        img, hits = luxel.render(f, cam, "plt", colors=cols, plts=src, background=bg,
+                                 threads=threads, return_hits=True)
+        h2 = np.empty((70, 90), np.int32)
+        d2 = np.empty((70, 90))
+        ref = np.empty((70, 90, 3), np.float32)
+        with luxel.config.threads(threads):
+            raster_visibility(bricks_for(f), cam.raster(), h2, d2, threads)
+            bands = band_order(70, threads)
+            if src.kind == KIND_PCA:
+                _plt.plt_pca_kernel(cam.raster(), h2, d2, f.positions, cols, bg, src.planes,
+                                    src.coef, src.index, src.res, src.res, src.param, bands, 4,
+                                    ref)
+            else:
+                _plt.plt_raw_kernel(cam.raster(), h2, d2, f.positions, cols, bg, src.tex,
+                                    src.index, src.factor, src.res, src.res, src.param, bands,
+                                    4, ref)
+        assert np.array_equal(hits, h2)
+        np.testing.assert_allclose(img, ref, atol=2e-6)
+        assert np.array_equal(img[hits < 0], np.broadcast_to(bg.astype(np.float32),
+                                                              ((hits < 0).sum(), 3)))
+        assert 0.2 < (hits >= 0).mean() < 0.9
+        rc = luxel.render(f, cam, "plt", colors=cols, plts=src, background=bg,
+                          threads=threads, visibility="raycast")
+        np.testing.assert_allclose(rc, img, atol=2e-6)
+        # Supersampled: the fused kernel shades the large image, then the box filter.
+        ss = luxel.render(f, cam, "plt", colors=cols, plts=src, background=bg,
+                          threads=threads, supersample=2)
+        ssr = luxel.render(f, cam, "plt", colors=cols, plts=src, background=bg,
+                           threads=threads, supersample=2, visibility="raycast")
+        np.testing.assert_allclose(ss, ssr, atol=2e-6)
 
 
 def test_constant_textures_give_the_colour():

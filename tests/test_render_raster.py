@@ -164,3 +164,31 @@ def test_binning_in_parallel_keeps_the_serial_result(threads):
             out.append((hits, depth))
         assert np.array_equal(out[0][0], out[1][0])
         assert np.array_equal(out[0][1], out[1][1])
+
+
+def test_eye_inside_matches_brute_force():
+    # Points all over and around a packing with overlaps and mixed radii: the grid-cell
+    # search finds a containing sphere exactly when one exists, the first in brick order.
+    from luxel.render._raster import eye_inside
+
+    rng = np.random.default_rng(4)
+    n = 3000
+    pos = rng.uniform(0, 10, (n, 3)).astype(np.float32)
+    rad = rng.uniform(0.1, 0.9, n).astype(np.float32)
+    rad[:5] = 2.5  # a few large ones, several cells across
+    b = build_bricks(pos, rad)
+    pts = np.concatenate([rng.uniform(-3, 13, (4000, 3)), pos[:50].astype(np.float64),
+                          [[1e30, 0, 0], [-1e30, 5, 5], [5, 5, 1e150]]])
+    d2 = ((pts[:, None, :] - pos[None].astype(np.float64)) ** 2).sum(-1)
+    inside = d2 < rad.astype(np.float64)[None] ** 2
+    for p, ins in zip(pts, inside):
+        got = eye_inside(b, *p)
+        if ins.any():
+            assert got >= 0 and ins[got]
+            # the first containing sphere in brick order, as a scan of every brick finds it
+            rows = np.flatnonzero(ins[b.ids])
+            assert got == b.ids[rows[0]]
+        else:
+            assert got == -1
+    empty = build_bricks(np.zeros((0, 3), np.float32), np.zeros(0, np.float32))
+    assert eye_inside(empty, 0.0, 0.0, 0.0) == -1

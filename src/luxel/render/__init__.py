@@ -38,8 +38,9 @@ from ._raycast import (SHADE_PHONG, SHADE_PHONG_SHADOWS, band_order, box_downsam
                        phong_kernel, visibility_kernel)
 from .camera import Camera
 from .colors import resolve_colors, srgb_to_linear
-from ._plt import plt_pca_kernel, plt_raw_kernel
+from ._plt import plt_pca_kernel, plt_raw_kernel, splat_plt_pca, splat_plt_raw
 from ._raster import Bricks, build_bricks, eye_inside, raster_visibility
+from ._raster import prepare as prepare_splat
 from .image import to_srgb8, write_npy, write_png
 from .plt import KIND_PCA, PLTSource, load_plts, plt_source, resolve_rep
 from .reference import REFERENCE_SHADINGS, reference_model, reference_T
@@ -102,6 +103,7 @@ class Phong:
         return l / np.linalg.norm(l)
 
 
+_DEFAULT_PHONG = Phong()  # frozen: shared instead of validated again per frame
 _ACCEL_CACHE: "weakref.WeakKeyDictionary[Frame, _accel.AccelType]" = weakref.WeakKeyDictionary()
 _BRICKS_CACHE: "weakref.WeakKeyDictionary[Frame, Bricks]" = weakref.WeakKeyDictionary()
 VISIBILITY = ("raster", "raycast")
@@ -151,6 +153,16 @@ def _scratch(hs: int, ws: int) -> tuple[np.ndarray, np.ndarray]:
     if buf is None or buf[0].shape != (hs, ws):
         buf = (np.empty((hs, ws), np.int32), np.empty((hs, ws), np.float64))
         _SCRATCH.buf = buf
+    return buf
+
+
+def _offsets(hs: int, ws: int) -> np.ndarray:
+    """(3, H, W) float32 buffer of this thread for the splat's visible-point offsets (reused
+    like :func:`_scratch`)."""
+    buf = getattr(_SCRATCH, "off", None)
+    if buf is None or buf.shape != (3, hs, ws):
+        buf = np.empty((3, hs, ws), np.float32)
+        _SCRATCH.off = buf
     return buf
 
 
@@ -264,7 +276,7 @@ def render(
     ref_model = reference_model(shading, model) if shading in REFERENCE_SHADINGS else None
     if camera is None:
         camera = Camera.fit(f)
-    ph = phong or Phong()
+    ph = phong or _DEFAULT_PHONG
     ss = int(supersample)
     if ss < 1 or ss > 16:
         raise RenderError(f"supersample must be in 1..16, got {supersample}")
@@ -284,8 +296,9 @@ def render(
     inside = eye_inside(bricks_for(f), *camera.eye)
     if inside >= 0:
         raise RenderError(f"the camera eye {camera.eye} is inside particle {inside}")
-    params = np.array([ph.ambient, ph.diffuse, ph.specular, ph.shininess], np.float64)
-    light = ph.world_light(camera)
+    if shading in PHONG_SHADINGS:
+        params = np.array([ph.ambient, ph.diffuse, ph.specular, ph.shininess], np.float64)
+        light = ph.world_light(camera)
     raster = camera.raster()
     hs, ws = camera.height * ss, camera.width * ss
     if out is not None:
@@ -299,12 +312,27 @@ def render(
     with _threads(threads if threads is not None else get_threads()) as nt:
         bands = band_order(hs, nt)
         hits, depth = _scratch(hs, ws)
-        if visibility == "raster":
+        shaded = image if ss == 1 else np.empty((hs, ws, 3), np.float32)
+        fused = src is not None and visibility == "raster"
+        if fused:
+            # Each band is splatted and shaded by one thread while it is in that core's cache.
+            b = bricks_for(f)
+            sp = prepare_splat(b, raster, hs, ws, nt)
+            head = (b, raster, sp.rect, sp.near, sp.bstart, sp.items, sp.order, sp.band, hits,
+                    depth, _offsets(hs, ws), f.positions, cols, bg)
+            if src.kind == KIND_PCA:
+                splat_plt_pca(*head, src.planes, src.coef, src.index, src.res, src.res,
+                              src.param, shaded)
+            else:
+                splat_plt_raw(*head, src.tex, src.index, src.factor, src.res, src.res,
+                              src.param, shaded)
+        elif visibility == "raster":
             raster_visibility(bricks_for(f), raster, hits, depth, nt)
         else:
             visibility_kernel(acc, raster, bands, 4, hits, depth)
-        shaded = image if ss == 1 else np.empty((hs, ws, 3), np.float32)
-        if ref_model is not None:
+        if fused:
+            pass
+        elif ref_model is not None:
             tval, _ = reference_T(acc, raster, hits, depth, bands, 4, ref_model, samples,
                                   seed, time_budget, progress)
             fg = hits >= 0

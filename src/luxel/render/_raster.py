@@ -69,6 +69,7 @@ class Bricks(NamedTuple):
                               half the bytes of float64 for the same numbers)
     ids         i32 (N,)      sphere index of each row
     blo, bhi    f64 (C, 3)    tight bounds of each brick's spheres (radii included)
+    rmax        f64 (1,)      the largest radius (0 without spheres)
     ==========  ============  ==============================================================
     """
 
@@ -81,6 +82,7 @@ class Bricks(NamedTuple):
     ids: np.ndarray
     blo: np.ndarray
     bhi: np.ndarray
+    rmax: np.ndarray
 
 
 @njit
@@ -125,7 +127,7 @@ def build_bricks(centers: np.ndarray, radii: np.ndarray, per_brick: float = PER_
         z3 = np.zeros(3)
         return Bricks(z3, np.ones(3), np.ones(3, np.int64), np.zeros(2, np.int64),
                       np.zeros(9, np.int64), np.zeros((0, 4), np.float32), np.zeros(0, np.int32),
-                      np.zeros((1, 3)), np.zeros((1, 3)))
+                      np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1))
     lo = c.min(axis=0).astype(np.float64)
     hi = c.max(axis=0).astype(np.float64)
     ext = np.maximum(hi - lo, 1e-9 * max(1.0, float(np.abs(hi).max())))
@@ -147,7 +149,8 @@ def build_bricks(centers: np.ndarray, radii: np.ndarray, per_brick: float = PER_
     blo = np.empty((nb, 3))
     bhi = np.empty((nb, 3))
     _fill(c, r, order, start, spheres, ids, blo, bhi)
-    return Bricks(lo, np.full(3, h), dims, start, sub, spheres, ids, blo, bhi)
+    return Bricks(lo, np.full(3, h), dims, start, sub, spheres, ids, blo, bhi,
+                  np.array([float(r.max())]))
 
 
 @njit
@@ -166,6 +169,8 @@ def _project_bricks(b, raster, h, w, rect, near):
     empty); near (C,) f64: distance from the eye to the brick's bounds."""
     ex, ey, ez = raster[0], raster[1], raster[2]
     fx, fy, fz, rx, ry, rz, ux, uy, uz, sx, sy = _cam(raster)
+    isx = 1.0 / sx
+    isy = 1.0 / sy
     nb = b.start.shape[0] - 1
     for c in numba.prange(nb):
         if b.start[c + 1] == b.start[c]:
@@ -191,8 +196,9 @@ def _project_bricks(b, raster, h, w, rect, near):
             if z <= 1e-9 * (abs(px) + abs(py) + abs(pz)):
                 behind = True
                 continue
-            u = (px * rx + py * ry + pz * rz) / (z * sx)
-            v = (px * ux + py * uy + pz * uz) / (z * sy)
+            iz = 1.0 / z  # one division per corner (the rectangle has a pixel of slack)
+            u = (px * rx + py * ry + pz * rz) * iz * isx
+            v = (px * ux + py * uy + pz * uz) * iz * isy
             umin = min(umin, u)
             umax = max(umax, u)
             vmin = min(vmin, v)
@@ -368,9 +374,15 @@ def _sphere_rect(qx, qy, qz, r, cam, h, w):
     return max(x0, 0), min(x1, w - 1), max(y0, 0), min(y1, h - 1)
 
 
-@pjit
-def _raster_bands(b, raster, rect, near, bstart, items, order, band, hits, depth):
+@njit(inline="always")
+def _raster_band(b, raster, rect, near, bstart, items, q, band, hits, depth, off):
+    """Splat band q (rows q * band onwards) of the image: its bricks front to back.
+
+    ``off`` (3, H, W) float32, or (3, 0, 0) not to keep them: the visible point's offset from
+    its sphere's centre, s D - q (what the PLT lookup needs, at three multiply-adds here
+    instead of a square root, a division and a gather of the centre per pixel later)."""
     h, w = hits.shape
+    keep = off.shape[1] > 0
     ex, ey, ez = raster[0], raster[1], raster[2]
     cam = _cam(raster)
     # Pixel-centre direction D(col, row) = a0 + col * au + row * av (unnormalised).
@@ -387,95 +399,114 @@ def _raster_bands(b, raster, rect, near, bstart, items, order, band, hits, depth
     start2 = b.start.reshape((b.start.shape[0], 1))
     sub2 = b.sub.reshape((b.sub.shape[0], 1))
     ids2 = b.ids.reshape((b.ids.shape[0], 1))
+    r0 = q * band
+    r1 = min(r0 + band, h)
+    for row in range(r0, r1):
+        for col in range(w):
+            hits[row, col] = -1
+            depth[row, col] = math.inf
+    tmax = np.full(((band + TILE - 1) // TILE, ntx), math.inf)
+    dirty = np.zeros(((band + TILE - 1) // TILE, ntx), np.bool_)
+    for it in range(bstart[q], bstart[q + 1]):
+        c = items[it]
+        # The band's bricks are scattered in memory: start loading the record of the
+        # brick PF_FAR items ahead, and the spheres of the one PF_NEAR ahead (the record
+        # loaded by then), most of them never read (hidden bricks), cheap when unused.
+        if it + PF_FAR < bstart[q + 1]:
+            cf = items[it + PF_FAR]
+            prefetch(rect, cf, 0)
+            prefetch(near2, cf, 0)
+            prefetch(start2, cf, 0)
+        if it + PF_NEAR < bstart[q + 1]:
+            cn = items[it + PF_NEAR]
+            kn = b.start[cn]
+            prefetch(b.spheres, kn, 0)
+            prefetch(b.spheres, kn + 4, 0)
+            prefetch(sub2, 8 * cn, 0)
+            prefetch(ids2, kn, 0)
+        y0 = max(rect[c, 2], r0)
+        y1 = min(rect[c, 3], r1 - 1)
+        if _occluded(depth, tmax, dirty, r0, rect[c, 0], rect[c, 1], y0, y1, near[c], w):
+            continue
+        # The brick's octants nearest the eye first (the same axis-by-axis order as the
+        # bricks'), so that the spheres behind are rejected by the tests below rather
+        # than drawn and then overdrawn.
+        cx = b.lo[0] + b.cell[0] * (c % b.dims[0] + 0.5)
+        cy = b.lo[1] + b.cell[1] * ((c // b.dims[0]) % b.dims[1] + 0.5)
+        cz = b.lo[2] + b.cell[2] * (c // (b.dims[0] * b.dims[1]) + 0.5)
+        flip = int(ex >= cx) + 2 * int(ey >= cy) + 4 * int(ez >= cz)
+        for so in range(8):
+            o = 8 * c + (so ^ flip)
+            for k in range(b.sub[o], b.sub[o + 1]):
+                qx = np.float64(b.spheres[k, 0]) - ex
+                qy = np.float64(b.spheres[k, 1]) - ey
+                qz = np.float64(b.spheres[k, 2]) - ez
+                rad = np.float64(b.spheres[k, 3])
+                sx0, sx1, sy0, sy1 = _sphere_rect(qx, qy, qz, rad, cam, h, w)
+                sy0 = max(sy0, r0)
+                sy1 = min(sy1, r1 - 1)
+                if sx0 > sx1 or sy0 > sy1:
+                    continue
+                qq = qx * qx + qy * qy + qz * qz
+                cc = qq - rad * rad
+                tnear = math.sqrt(qq) - rad
+                if _occluded(depth, tmax, dirty, r0, sx0, sx1, sy0, sy1, tnear, w):
+                    continue
+                sid = b.ids[k]
+                for row in range(sy0, sy1 + 1):
+                    d0 = a0 + av0 * row
+                    d1 = a1 + av1 * row
+                    d2 = a2 + av2 * row
+                    hit_any = False
+                    for col in range(sx0, sx1 + 1):
+                        # Hidden already by something nearer than the sphere's nearest point:
+                        # the common case when overdrawing, decided before any square root.
+                        if depth[row, col] <= tnear:
+                            continue
+                        D0 = d0 + au0 * col
+                        D1 = d1 + au1 * col
+                        D2 = d2 + au2 * col
+                        bq = D0 * qx + D1 * qy + D2 * qz
+                        dd = D0 * D0 + D1 * D1 + D2 * D2
+                        disc = bq * bq - dd * cc
+                        if disc >= 0.0 and bq > 0.0:
+                            s = cc / (bq + math.sqrt(disc))
+                            t = s * math.sqrt(dd)
+                            if t < depth[row, col]:
+                                depth[row, col] = t
+                                hits[row, col] = sid
+                                hit_any = True
+                                if keep:
+                                    off[0, row, col] = s * D0 - qx
+                                    off[1, row, col] = s * D1 - qy
+                                    off[2, row, col] = s * D2 - qz
+                    if hit_any:
+                        ty = (row - r0) // TILE
+                        for tx in range(sx0 // TILE, sx1 // TILE + 1):
+                            dirty[ty, tx] = True
+
+
+
+@pjit
+def _raster_bands(b, raster, rect, near, bstart, items, order, band, hits, depth):
+    none = np.empty((3, 0, 0), np.float32)
     for oi in numba.prange(order.shape[0]):
-        q = order[oi]
-        r0 = q * band
-        r1 = min(r0 + band, h)
-        for row in range(r0, r1):
-            for col in range(w):
-                hits[row, col] = -1
-                depth[row, col] = math.inf
-        tmax = np.full(((band + TILE - 1) // TILE, ntx), math.inf)
-        dirty = np.zeros(((band + TILE - 1) // TILE, ntx), np.bool_)
-        for it in range(bstart[q], bstart[q + 1]):
-            c = items[it]
-            # The band's bricks are scattered in memory: start loading the record of the
-            # brick PF_FAR items ahead, and the spheres of the one PF_NEAR ahead (the record
-            # loaded by then), most of them never read (hidden bricks), cheap when unused.
-            if it + PF_FAR < bstart[q + 1]:
-                cf = items[it + PF_FAR]
-                prefetch(rect, cf, 0)
-                prefetch(near2, cf, 0)
-                prefetch(start2, cf, 0)
-            if it + PF_NEAR < bstart[q + 1]:
-                cn = items[it + PF_NEAR]
-                kn = b.start[cn]
-                prefetch(b.spheres, kn, 0)
-                prefetch(b.spheres, kn + 4, 0)
-                prefetch(sub2, 8 * cn, 0)
-                prefetch(ids2, kn, 0)
-            y0 = max(rect[c, 2], r0)
-            y1 = min(rect[c, 3], r1 - 1)
-            if _occluded(depth, tmax, dirty, r0, rect[c, 0], rect[c, 1], y0, y1, near[c], w):
-                continue
-            # The brick's octants nearest the eye first (the same axis-by-axis order as the
-            # bricks'), so that the spheres behind are rejected by the tests below rather
-            # than drawn and then overdrawn.
-            cx = b.lo[0] + b.cell[0] * (c % b.dims[0] + 0.5)
-            cy = b.lo[1] + b.cell[1] * ((c // b.dims[0]) % b.dims[1] + 0.5)
-            cz = b.lo[2] + b.cell[2] * (c // (b.dims[0] * b.dims[1]) + 0.5)
-            flip = int(ex >= cx) + 2 * int(ey >= cy) + 4 * int(ez >= cz)
-            for so in range(8):
-                o = 8 * c + (so ^ flip)
-                for k in range(b.sub[o], b.sub[o + 1]):
-                    qx = np.float64(b.spheres[k, 0]) - ex
-                    qy = np.float64(b.spheres[k, 1]) - ey
-                    qz = np.float64(b.spheres[k, 2]) - ez
-                    rad = np.float64(b.spheres[k, 3])
-                    sx0, sx1, sy0, sy1 = _sphere_rect(qx, qy, qz, rad, cam, h, w)
-                    sy0 = max(sy0, r0)
-                    sy1 = min(sy1, r1 - 1)
-                    if sx0 > sx1 or sy0 > sy1:
-                        continue
-                    qq = qx * qx + qy * qy + qz * qz
-                    cc = qq - rad * rad
-                    tnear = math.sqrt(qq) - rad
-                    if _occluded(depth, tmax, dirty, r0, sx0, sx1, sy0, sy1, tnear, w):
-                        continue
-                    sid = b.ids[k]
-                    for row in range(sy0, sy1 + 1):
-                        d0 = a0 + av0 * row
-                        d1 = a1 + av1 * row
-                        d2 = a2 + av2 * row
-                        hit_any = False
-                        for col in range(sx0, sx1 + 1):
-                            # Hidden already by something nearer than the sphere's nearest point:
-                            # the common case when overdrawing, decided before any square root.
-                            if depth[row, col] <= tnear:
-                                continue
-                            D0 = d0 + au0 * col
-                            D1 = d1 + au1 * col
-                            D2 = d2 + au2 * col
-                            bq = D0 * qx + D1 * qy + D2 * qz
-                            dd = D0 * D0 + D1 * D1 + D2 * D2
-                            disc = bq * bq - dd * cc
-                            if disc >= 0.0 and bq > 0.0:
-                                t = cc / (bq + math.sqrt(disc)) * math.sqrt(dd)
-                                if t < depth[row, col]:
-                                    depth[row, col] = t
-                                    hits[row, col] = sid
-                                    hit_any = True
-                        if hit_any:
-                            ty = (row - r0) // TILE
-                            for tx in range(sx0 // TILE, sx1 // TILE + 1):
-                                dirty[ty, tx] = True
+        _raster_band(b, raster, rect, near, bstart, items, order[oi], band, hits, depth, none)
 
 
-def raster_visibility(bricks: Bricks, raster: np.ndarray, hits: np.ndarray, depth: np.ndarray,
-                      threads: int) -> None:
-    """Fill ``hits`` (H, W) int32 and ``depth`` (H, W) float64 as the ray caster would, by
-    splatting ``bricks`` (see the module docstring). ``raster``: ``Camera.raster()``."""
-    h, w = hits.shape
+class Splat(NamedTuple):
+    """What the band kernels need besides the bricks: from :func:`prepare`."""
+
+    rect: np.ndarray    # (C, 4) int32 screen rectangle of each brick
+    near: np.ndarray    # (C,) f64 distance from the eye to each brick
+    bstart: np.ndarray  # (nbands + 1,) int64: band q's bricks are items[bstart[q]:bstart[q+1]]
+    items: np.ndarray   # brick indices, band by band, front to back
+    order: np.ndarray   # band indices in the order the threads take them
+    band: int           # rows per band
+
+
+def prepare(bricks: Bricks, raster: np.ndarray, h: int, w: int, threads: int) -> Splat:
+    """Project and bin ``bricks`` for an h x w image (steps 2 and 3 of the module docstring)."""
     nbands = (h + BAND - 1) // BAND
     nb = len(bricks.start) - 1
     rect = np.empty((nb, 4), np.int32)
@@ -484,21 +515,48 @@ def raster_visibility(bricks: Bricks, raster: np.ndarray, hits: np.ndarray, dept
     bstart, items = _bin_bricks(bricks, raster, rect, BAND, nbands, 2 * threads)
     # Interleave bands over threads (numba splits a prange into equal contiguous parts).
     order = np.concatenate([np.arange(t, nbands, threads) for t in range(threads)]).astype(np.int64)
-    _raster_bands(bricks, raster, rect, near, bstart, items, order, BAND, hits, depth)
+    return Splat(rect, near, bstart, items, order, BAND)
+
+def raster_visibility(bricks: Bricks, raster: np.ndarray, hits: np.ndarray, depth: np.ndarray,
+                      threads: int) -> None:
+    """Fill ``hits`` (H, W) int32 and ``depth`` (H, W) float64 as the ray caster would, by
+    splatting ``bricks`` (see the module docstring). ``raster``: ``Camera.raster()``."""
+    h, w = hits.shape
+    sp = prepare(bricks, raster, h, w, threads)
+    _raster_bands(bricks, raster, sp.rect, sp.near, sp.bstart, sp.items, sp.order, sp.band,
+                  hits, depth)
+
+
+@njit
+def _cell_range(e, r, lo, h, n):
+    """Cells (first, last) along one axis that can hold a centre within r of e (first > last
+    when none can)."""
+    a = min(max(math.floor((e - r - lo) / h), -1.0), float(n))
+    z = min(max(math.floor((e + r - lo) / h), -1.0), float(n))
+    return max(int(a), 0), min(int(z), n - 1)
 
 
 @njit
 def eye_inside(b, x, y, z):
-    """Index of a sphere containing the point (x, y, z), or -1: only the bricks whose bounds
-    hold the point are searched (~0.1 ms for 0.5M spheres instead of ~1 ms for all)."""
-    for c in range(b.start.shape[0] - 1):
-        if (b.blo[c, 0] <= x <= b.bhi[c, 0] and b.blo[c, 1] <= y <= b.bhi[c, 1]
-                and b.blo[c, 2] <= z <= b.bhi[c, 2]):
-            for k in range(b.start[c], b.start[c + 1]):
-                dx = np.float64(b.spheres[k, 0]) - x
-                dy = np.float64(b.spheres[k, 1]) - y
-                dz = np.float64(b.spheres[k, 2]) - z
-                r = np.float64(b.spheres[k, 3])
-                if dx * dx + dy * dy + dz * dz < r * r:
-                    return b.ids[k]
+    """Index of a sphere containing the point (x, y, z), or -1.
+
+    A sphere that contains the point has its centre within the largest radius of it, so only
+    the bricks of the grid cells within that distance are searched (a few microseconds; a
+    scan of every brick's bounds took ~0.3 ms per frame at 0.5M spheres)."""
+    h = b.cell[0]
+    rmax = b.rmax[0]
+    x0, x1 = _cell_range(x, rmax, b.lo[0], h, b.dims[0])
+    y0, y1 = _cell_range(y, rmax, b.lo[1], h, b.dims[1])
+    z0, z1 = _cell_range(z, rmax, b.lo[2], h, b.dims[2])
+    for iz in range(z0, z1 + 1):
+        for iy in range(y0, y1 + 1):
+            for ix in range(x0, x1 + 1):
+                c = ix + b.dims[0] * (iy + b.dims[1] * iz)
+                for k in range(b.start[c], b.start[c + 1]):
+                    dx = np.float64(b.spheres[k, 0]) - x
+                    dy = np.float64(b.spheres[k, 1]) - y
+                    dz = np.float64(b.spheres[k, 2]) - z
+                    r = np.float64(b.spheres[k, 3])
+                    if dx * dx + dy * dy + dz * dz < r * r:
+                        return b.ids[k]
     return -1

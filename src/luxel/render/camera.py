@@ -25,6 +25,13 @@ def _vec3(v: npt.ArrayLike, name: str) -> tuple[float, float, float]:
     return float(a[0]), float(a[1]), float(a[2])
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two (3,) float64 vectors: np.cross's formula, without its ~50 us of array
+    bookkeeping (twice per rendered frame)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 @dataclass(frozen=True)
 class Camera:
     """A pinhole camera (frozen; use :meth:`replace` to derive variants).
@@ -69,12 +76,12 @@ class Camera:
         if n == 0:
             raise CameraError("eye and target coincide")
         fwd /= n
-        right = np.cross(fwd, np.array(self.up))
+        right = _cross(fwd, np.array(self.up, np.float64))
         rn = np.linalg.norm(right)
         if rn < 1e-9 * max(np.linalg.norm(self.up), 1e-300):
             raise CameraError(f"up {self.up} is parallel to the view direction")
         right /= rn
-        up = np.cross(right, fwd)
+        up = _cross(right, fwd)
         return fwd, right, up
 
     @property
