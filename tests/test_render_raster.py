@@ -192,3 +192,35 @@ def test_eye_inside_matches_brute_force():
             assert got == -1
     empty = build_bricks(np.zeros((0, 3), np.float32), np.zeros(0, np.float32))
     assert eye_inside(empty, 0.0, 0.0, 0.0) == -1
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("shading", ["phong", "phong-shadows"])
+def test_fused_phong_equals_the_two_passes(threads, shading):
+    # render() splats and shades each band in one kernel (splat_phong): bit for bit the
+    # image of raster_visibility then phong_kernel.
+    from luxel.render import Phong, _raycast, accel_for, bricks_for
+    from luxel.render._raster import raster_visibility
+    from luxel.render.colors import resolve_colors
+
+    f = examples.cracked_block(12, 10, 8, seed=5)[0]
+    cam = luxel.Camera.fit(f, direction=(-1, 1.3, -0.7), width=97, height=75)
+    img, hits = luxel.render(f, cam, shading, threads=threads, return_hits=True,
+                             background=(0.1, 0.2, 0.3))
+    h2 = np.empty((75, 97), np.int32)
+    d2 = np.empty((75, 97))
+    ref = np.empty((75, 97, 3), np.float32)
+    ph = Phong()
+    params = np.array([ph.ambient, ph.diffuse, ph.specular, ph.shininess])
+    cols = resolve_colors(f, None, "viridis", None)
+    with luxel.config.threads(threads):
+        raster_visibility(bricks_for(f), cam.raster(), h2, d2, threads)
+        _raycast.phong_kernel(accel_for(f), cam.raster(), h2, d2, cols,
+                              np.array([0.1, 0.2, 0.3]),
+                              {"phong": _raycast.SHADE_PHONG,
+                               "phong-shadows": _raycast.SHADE_PHONG_SHADOWS}[shading],
+                              params, ph.world_light(cam), _raycast.band_order(75, threads), 4,
+                              ref)
+    assert np.array_equal(hits, h2)
+    assert 0.2 < (hits >= 0).mean() < 0.9
+    assert np.array_equal(img, ref)

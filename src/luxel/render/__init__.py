@@ -30,16 +30,17 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import accel as _accel
-from ..config import get_threads
+from ..config import get_threads, max_threads
 from ..config import threads as _threads
 from ..errors import RenderError
 from ..scene import Frame, Scene
 from ._raycast import (SHADE_PHONG, SHADE_PHONG_SHADOWS, band_order, box_downsample,
-                       phong_kernel, visibility_kernel)
+                       phong_kernel, splat_phong, visibility_kernel)
 from .camera import Camera
 from .colors import resolve_colors, srgb_to_linear
 from ._plt import plt_pca_kernel, plt_raw_kernel, splat_plt_pca, splat_plt_raw
 from ._raster import Bricks, build_bricks, eye_inside, raster_visibility
+from ._raster import BAND as SPLAT_BAND
 from ._raster import prepare as prepare_splat
 from .image import to_srgb8, write_npy, write_png
 from .plt import KIND_PCA, PLTSource, load_plts, plt_source, resolve_rep
@@ -156,12 +157,13 @@ def _scratch(hs: int, ws: int) -> tuple[np.ndarray, np.ndarray]:
     return buf
 
 
-def _offsets(hs: int, ws: int) -> np.ndarray:
-    """(3, H, W) float32 buffer of this thread for the splat's visible-point offsets (reused
-    like :func:`_scratch`)."""
+def _offsets(ws: int) -> np.ndarray:
+    """(threads, 3, band, W) float32: a band's visible-point offsets per kernel thread, for
+    the fused PLT kernels (reused like :func:`_scratch`; 0.8 MB at W = 1024, 2 threads)."""
+    shape = (max_threads(), 3, SPLAT_BAND, ws)
     buf = getattr(_SCRATCH, "off", None)
-    if buf is None or buf.shape != (3, hs, ws):
-        buf = np.empty((3, hs, ws), np.float32)
+    if buf is None or buf.shape != shape:
+        buf = np.empty(shape, np.float32)
         _SCRATCH.off = buf
     return buf
 
@@ -313,40 +315,44 @@ def render(
         bands = band_order(hs, nt)
         hits, depth = _scratch(hs, ws)
         shaded = image if ss == 1 else np.empty((hs, ws, 3), np.float32)
-        fused = src is not None and visibility == "raster"
-        if fused:
-            # Each band is splatted and shaded by one thread while it is in that core's cache.
+        if visibility == "raster" and ref_model is None:
+            # Each band is splatted and shaded by one thread while its hits and depths are
+            # in that core's cache (docs/render.md, "How it works").
             b = bricks_for(f)
             sp = prepare_splat(b, raster, hs, ws, nt)
             head = (b, raster, sp.rect, sp.near, sp.bstart, sp.items, sp.order, sp.band, hits,
-                    depth, _offsets(hs, ws), f.positions, cols, bg)
-            if src.kind == KIND_PCA:
-                splat_plt_pca(*head, src.planes, src.coef, src.index, src.res, src.res,
-                              src.param, shaded)
+                    depth)
+            if src is None:
+                splat_phong(*head, acc, cols, bg, PHONG_SHADINGS[shading], params, light,
+                            shaded)
+            elif src.kind == KIND_PCA:
+                splat_plt_pca(*head, _offsets(ws), f.positions, cols, bg, src.planes, src.coef,
+                              src.index, src.res, src.res, src.param, shaded)
             else:
-                splat_plt_raw(*head, src.tex, src.index, src.factor, src.res, src.res,
-                              src.param, shaded)
-        elif visibility == "raster":
-            raster_visibility(bricks_for(f), raster, hits, depth, nt)
+                splat_plt_raw(*head, _offsets(ws), f.positions, cols, bg, src.tex, src.index,
+                              src.factor, src.res, src.res, src.param, shaded)
         else:
-            visibility_kernel(acc, raster, bands, 4, hits, depth)
-        if fused:
-            pass
-        elif ref_model is not None:
-            tval, _ = reference_T(acc, raster, hits, depth, bands, 4, ref_model, samples,
-                                  seed, time_budget, progress)
-            fg = hits >= 0
-            shaded[...] = bg
-            shaded[fg] = cols[hits[fg]] * tval[fg][:, None]
-        elif src is None:
-            phong_kernel(acc, raster, hits, depth, cols, bg, PHONG_SHADINGS[shading], params,
-                         light, bands, 4, shaded)
-        elif src.kind == KIND_PCA:
-            plt_pca_kernel(raster, hits, depth, f.positions, cols, bg, src.planes,
-                           src.coef, src.index, src.res, src.res, src.param, bands, 4, shaded)
-        else:
-            plt_raw_kernel(raster, hits, depth, f.positions, cols, bg, src.tex,
-                           src.index, src.factor, src.res, src.res, src.param, bands, 4, shaded)
+            if visibility == "raster":
+                raster_visibility(bricks_for(f), raster, hits, depth, nt)
+            else:
+                visibility_kernel(acc, raster, bands, 4, hits, depth)
+            if ref_model is not None:
+                tval, _ = reference_T(acc, raster, hits, depth, bands, 4, ref_model, samples,
+                                      seed, time_budget, progress)
+                fg = hits >= 0
+                shaded[...] = bg
+                shaded[fg] = cols[hits[fg]] * tval[fg][:, None]
+            elif src is None:
+                phong_kernel(acc, raster, hits, depth, cols, bg, PHONG_SHADINGS[shading],
+                             params, light, bands, 4, shaded)
+            elif src.kind == KIND_PCA:
+                plt_pca_kernel(raster, hits, depth, f.positions, cols, bg, src.planes,
+                               src.coef, src.index, src.res, src.res, src.param, bands, 4,
+                               shaded)
+            else:
+                plt_raw_kernel(raster, hits, depth, f.positions, cols, bg, src.tex,
+                               src.index, src.factor, src.res, src.res, src.param, bands, 4,
+                               shaded)
         if ss > 1:
             box_downsample(shaded, ss, image)
     if return_hits:

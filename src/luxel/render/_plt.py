@@ -156,20 +156,20 @@ def _scan_row(hits, row, index, rows, colors, centers, kept, background, image, 
 
 
 @njit(inline="always")
-def _row_taps(raster, hits, depth, off, centers, colors, background, rows, index, th, tw,
+def _row_taps(raster, hits, depth, off, r0, centers, colors, background, rows, index, th, tw,
               param, row, cols, a, b, c, o, image):
     """Everything of one row's lookup but the texel reads: background written, foreground
     columns in cols[:m], taps in o[:, :m], fractions (fy, fx) in a, b[:m]; returns m.
-    The offsets come from the splat (``off`` (3, H, W)) when it kept them, else from the
-    depth buffer (``off`` is (3, 0, 0))."""
+    The offsets come from the splat when it kept them (``off`` (3, band, W), row r0 first),
+    else from the depth buffer (``off`` is (3, 0, 0))."""
     kept = off.shape[1] > 0
     m = _scan_row(hits, row, index, rows, colors, centers, kept, background, image, cols)
     if kept:
         for q in range(m):
             col = cols[q]
-            a[q] = off[0, row, col]
-            b[q] = off[1, row, col]
-            c[q] = off[2, row, col]
+            a[q] = off[0, row - r0, col]
+            b[q] = off[1, row - r0, col]
+            c[q] = off[2, row - r0, col]
     else:
         _offsets_from_depth(raster, hits, depth, centers, row, cols, m, a, b, c)
     _angles(m, th, tw, param, a, b, c)
@@ -188,8 +188,8 @@ def _raw_rows(raster, hits, depth, off, centers, colors, background, tex, index,
     c = np.empty(w)
     o = np.empty((4, w), np.int64)
     for row in range(r0, r1):
-        m = _row_taps(raster, hits, depth, off, centers, colors, background, tex, index, th,
-                      tw, param, row, cols, a, b, c, o, image)
+        m = _row_taps(raster, hits, depth, off, r0, centers, colors, background, tex, index,
+                      th, tw, param, row, cols, a, b, c, o, image)
         for q in range(m):
             col = cols[q]
             i = hits[row, col]
@@ -217,8 +217,8 @@ def _pca_rows(raster, hits, depth, off, centers, colors, background, planes, coe
     c = np.empty(w)
     o = np.empty((4, w), np.int64)
     for row in range(r0, r1):
-        m = _row_taps(raster, hits, depth, off, centers, colors, background, coef, index, th,
-                      tw, param, row, cols, a, b, c, o, image)
+        m = _row_taps(raster, hits, depth, off, r0, centers, colors, background, coef, index,
+                      th, tw, param, row, cols, a, b, c, o, image)
         for q in range(m):
             col = cols[q]
             i = hits[row, col]
@@ -278,13 +278,15 @@ def splat_plt_raw(b, raster, rect, near, bstart, items, order, band, hits, depth
                   centers, colors, background, tex, index, factor, th, tw, param, image):
     """Splat each band (``_raster.prepare``'s ``Splat``) and shade it at once from raw
     textures, while its hits, depths and the offsets of its visible points from their
-    centres (kept by the splat in ``off`` (3, H, W) float32) are in this core's cache: the
-    image of ``raster_visibility`` then ``plt_raw_kernel`` (to float32 rounding)."""
+    centres (kept by the splat in ``off[thread]`` (3, band, W) float32; ``off`` has a slot
+    per thread, ``numba.get_thread_id()``) are in this core's cache: the image of
+    ``raster_visibility`` then ``plt_raw_kernel`` (to float32 rounding)."""
     h = hits.shape[0]
     for oi in numba.prange(order.shape[0]):
         q = order[oi]
-        _raster_band(b, raster, rect, near, bstart, items, q, band, hits, depth, off)
-        _raw_rows(raster, hits, depth, off, centers, colors, background, tex, index, factor,
+        ob = off[numba.get_thread_id()]
+        _raster_band(b, raster, rect, near, bstart, items, q, band, hits, depth, ob)
+        _raw_rows(raster, hits, depth, ob, centers, colors, background, tex, index, factor,
                   th, tw, param, q * band, min((q + 1) * band, h), image)
 
 
@@ -295,6 +297,7 @@ def splat_plt_pca(b, raster, rect, near, bstart, items, order, band, hits, depth
     h = hits.shape[0]
     for oi in numba.prange(order.shape[0]):
         q = order[oi]
-        _raster_band(b, raster, rect, near, bstart, items, q, band, hits, depth, off)
-        _pca_rows(raster, hits, depth, off, centers, colors, background, planes, coef, index,
+        ob = off[numba.get_thread_id()]
+        _raster_band(b, raster, rect, near, bstart, items, q, band, hits, depth, ob)
+        _pca_rows(raster, hits, depth, ob, centers, colors, background, planes, coef, index,
                   th, tw, param, q * band, min((q + 1) * band, h), image)

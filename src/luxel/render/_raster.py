@@ -378,9 +378,10 @@ def _sphere_rect(qx, qy, qz, r, cam, h, w):
 def _raster_band(b, raster, rect, near, bstart, items, q, band, hits, depth, off):
     """Splat band q (rows q * band onwards) of the image: its bricks front to back.
 
-    ``off`` (3, H, W) float32, or (3, 0, 0) not to keep them: the visible point's offset from
-    its sphere's centre, s D - q (what the PLT lookup needs, at three multiply-adds here
-    instead of a square root, a division and a gather of the centre per pixel later)."""
+    ``off`` (3, band, W) float32 (this band's rows), or (3, 0, 0) not to keep them: the
+    visible point's offset from its sphere's centre, s D - q (what the PLT lookup needs, at
+    three multiply-adds here instead of a square root, a division and a gather of the centre
+    per pixel later)."""
     h, w = hits.shape
     keep = off.shape[1] > 0
     ex, ey, ez = raster[0], raster[1], raster[2]
@@ -477,9 +478,9 @@ def _raster_band(b, raster, rect, near, bstart, items, q, band, hits, depth, off
                                 hits[row, col] = sid
                                 hit_any = True
                                 if keep:
-                                    off[0, row, col] = s * D0 - qx
-                                    off[1, row, col] = s * D1 - qy
-                                    off[2, row, col] = s * D2 - qz
+                                    off[0, row - r0, col] = s * D0 - qx
+                                    off[1, row - r0, col] = s * D1 - qy
+                                    off[2, row - r0, col] = s * D2 - qz
                     if hit_any:
                         ty = (row - r0) // TILE
                         for tx in range(sx0 // TILE, sx1 // TILE + 1):
