@@ -8,8 +8,10 @@ Usage::
 
 Speed: for ``cracked_block`` at ~0.2M, ~0.5M and ~1M particles, a ``--frames``-frame orbit
 around the fitted view at 1024x1024 (the paper's protocol), frames per second = frames /
-total wall time after one warm-up frame, output buffer reused, all threads. Columns, all
-measured in one run: phong-shadows, plt raw, plt vq, plt pca (8 bases), each with the
+total wall time after one warm-up frame, output buffer reused, all threads. The columns
+take turns, ``--block`` frames each (10), so that the drift of a shared machine (+-20%
+over a minute here) falls on all of them alike rather than on whichever ran during a slow
+spell. Columns, all measured in one run: phong-shadows, plt raw, plt vq, plt pca (8 bases), each with the
 default (splatting) visibility, and phong-shadows with ray-cast visibility (the renderer of
 the foundation issue). The ratio column is plt raw / phong-shadows of the same run.
 
@@ -74,37 +76,45 @@ def prepare(root: Path, sizes: list[str], vq: bool = True) -> None:
             _sh([luxel_cli, "compress", str(p), "--vq", "16", "--no-cull", "-q"])
 
 
-def orbit_fps(source, cams, shading, **kw) -> float:
+def interleaved_fps(source, cams, columns: dict, block: int) -> dict:
+    """Frames per second of each column ({name: (shading, render kwargs)}) over the orbit
+    ``cams``: the orbit is rendered ``block`` frames at a time, each block by every column in
+    turn, so that a slow minute of a shared machine falls on every column alike; fps = frames
+    / the column's total time, after one warm-up frame each."""
     out = np.empty((cams[0].height, cams[0].width, 3), np.float32)
-    luxel.render(source, cams[0], shading, out=out, **kw)  # warm-up (compile, caches)
-    t = time.perf_counter()
-    for c in cams:
-        luxel.render(source, c, shading, out=out, **kw)
-    return len(cams) / (time.perf_counter() - t)
+    for shading, kw in columns.values():
+        luxel.render(source, cams[0], shading, out=out, **kw)  # warm-up (compile, caches)
+    total = dict.fromkeys(columns, 0.0)
+    for b0 in range(0, len(cams), block):
+        for name, (shading, kw) in columns.items():
+            t = time.perf_counter()
+            for c in cams[b0:b0 + block]:
+                luxel.render(source, c, shading, out=out, **kw)
+            total[name] += time.perf_counter() - t
+    return {name: len(cams) / t for name, t in total.items()}
 
 
-def speed(root: Path, sizes: list[str], frames: int, size: int) -> None:
+def speed(root: Path, sizes: list[str], frames: int, size: int, block: int = 10) -> None:
     from luxel.render import load_plts
     from luxel.render import accel_for
 
     print(f"# bench_table3 — {time.strftime('%Y-%m-%d')} — commit {commit()}")
     print(f"# machine: {machine()}")
-    print(f"# {frames}-frame orbit, {size}x{size}, fitted camera, {luxel.config.get_threads()} threads")
+    print(f"# {frames}-frame orbit, {size}x{size}, fitted camera, {luxel.config.get_threads()} "
+          f"threads; columns interleaved in blocks of {block} frames")
     rows = []
     for key in sizes:
         st = luxel.open(_store_path(root, key))
         f = st.scene[0]
         cams = luxel.Camera.fit(f, width=size, height=size).orbit(frames)
         accel_for(f)
-        fps = {}
-        fps["phong-shadows (ray cast)"] = orbit_fps(f, cams, "phong-shadows", visibility="raycast")
-        fps["phong-shadows"] = orbit_fps(f, cams, "phong-shadows")
+        columns = {"phong-shadows (ray cast)": ("phong-shadows", {"visibility": "raycast"}),
+                   "phong-shadows": ("phong-shadows", {})}
         for rep in ("raw", "vq16", "pca8"):
-            if rep != "raw" and rep not in st.reps(0):
-                fps[f"plt {rep}"] = float("nan")
-                continue
-            src = load_plts(st, 0, rep)
-            fps[f"plt {rep}"] = orbit_fps(f, cams, "plt", plts=src)
+            if rep == "raw" or rep in st.reps(0):
+                columns[f"plt {rep}"] = ("plt", {"plts": load_plts(st, 0, rep)})
+        fps = dict.fromkeys(("plt vq16", "plt pca8"), float("nan"))
+        fps.update(interleaved_fps(f, cams, columns, block))
         print(f"  {key}M done: {fps}", file=sys.stderr)
         raw = fps["plt raw"]
         rows.append([f"cracked_block{SIZES[key]}", len(f),
@@ -173,6 +183,9 @@ def main() -> None:
     ap.add_argument("--ref-samples", type=int, default=1024)
     ap.add_argument("--sizes", default="0.2,0.5,1")
     ap.add_argument("--frames", type=int, default=100)
+    ap.add_argument("--block", type=int, default=10,
+                    help="frames each column renders in turn (the orbit's length: one column "
+                         "after the other, as before session 5)")
     ap.add_argument("--size", type=int, default=1024)
     args = ap.parse_args()
     sizes = [s.strip() for s in args.sizes.split(",")]
@@ -181,7 +194,7 @@ def main() -> None:
         if args.no_vq_1m and "1" in sizes:
             prepare(args.prepare, ["1"], vq=False)
     if args.stores:
-        speed(args.stores, sizes, args.frames, args.size)
+        speed(args.stores, sizes, args.frames, args.size, args.block)
     if args.quality:
         quality(args.quality, args.ref_samples, min(args.size, 512))
     if not (args.prepare or args.stores or args.quality):
