@@ -159,7 +159,7 @@ def _scratch(hs: int, ws: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _offsets(ws: int) -> np.ndarray:
     """(threads, 3, band, W) float32: a band's visible-point offsets per kernel thread, for
-    the fused PLT kernels (reused like :func:`_scratch`; 0.8 MB at W = 1024, 2 threads)."""
+    the fused PLT kernels (reused like :func:`_scratch`; 1.5 MB at W = 1024, 2 threads)."""
     shape = (max_threads(), 3, SPLAT_BAND, ws)
     buf = getattr(_SCRATCH, "off", None)
     if buf is None or buf.shape != shape:

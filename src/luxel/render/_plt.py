@@ -3,7 +3,7 @@
 No secondary rays: the global illumination was baked into the textures. Two kernels per
 representation kind, each compiled to a tight loop without run-time dispatch:
 
-* ``splat_plt_raw`` / ``splat_plt_pca`` (the default, splatted visibility): each band of 32
+* ``splat_plt_raw`` / ``splat_plt_pca`` (the default, splatted visibility): each band of 64
   rows is splatted (``_raster._raster_band``) and shaded at once by the same thread, from
   the visible points' offsets from their centres that the splat kept;
 * ``plt_raw_kernel`` / ``plt_pca_kernel``: shading after any visibility pass (the ray

@@ -14,11 +14,16 @@ spheres are hidden and are rejected a brick at a time:
 3. ``_bin_bricks`` (in parallel over slabs): bricks in a front-to-back order (axis by axis
    away from the eye: every brick that can hide another comes first), binned by the
    horizontal bands they touch.
-4. ``raster_visibility`` (bands in parallel): for each brick of the band, in order, skip it
+4. ``_raster_band`` (bands in parallel): for each brick of the band, in order, skip it
    when all the depth in its rectangle is already nearer than the brick (an 8x8 tile
    max-depth buffer, refreshed lazily); else its octants nearest the eye first, the same
    test per sphere, then every pixel of the sphere's exact screen bounds intersects its own
-   ray with the sphere.
+   ray with the sphere. ``raster_visibility`` runs it alone; the fused kernels
+   (``_plt.splat_plt_raw`` / ``_pca``, ``_raycast.splat_phong``) shade each band right
+   after it, in the same thread.
+
+Steps 1-3 are :func:`prepare`; the records of a band's bricks (scattered in memory, in the
+band's front-to-back order) and their spheres are prefetched a few items ahead.
 
 The order only decides how much is skipped, never the result: a brick or sphere is skipped
 only when everything it could cover is already nearer.
@@ -47,7 +52,8 @@ from .._intrinsics import prefetch
 from ..config import njit, pjit
 
 TILE = 8        # tile edge for the max-depth buffer, pixels
-BAND = 32       # band height, rows; a multiple of TILE
+BAND = 64       # band height, rows; a multiple of TILE (measured at 0.5M, 1024x1024: 3-4%
+                # faster than 32 for the fused PLT and Phong kernels; 16 slower, 128 no faster)
 PER_BRICK = 8.0  # target sphere centres per brick
 PF_FAR = 16     # prefetch distances in a band's brick list, items
 PF_NEAR = 8
@@ -487,7 +493,6 @@ def _raster_band(b, raster, rect, near, bstart, items, q, band, hits, depth, off
                             dirty[ty, tx] = True
 
 
-
 @pjit
 def _raster_bands(b, raster, rect, near, bstart, items, order, band, hits, depth):
     none = np.empty((3, 0, 0), np.float32)
@@ -518,6 +523,7 @@ def prepare(bricks: Bricks, raster: np.ndarray, h: int, w: int, threads: int) ->
     order = np.concatenate([np.arange(t, nbands, threads) for t in range(threads)]).astype(np.int64)
     return Splat(rect, near, bstart, items, order, BAND)
 
+
 def raster_visibility(bricks: Bricks, raster: np.ndarray, hits: np.ndarray, depth: np.ndarray,
                       threads: int) -> None:
     """Fill ``hits`` (H, W) int32 and ``depth`` (H, W) float64 as the ray caster would, by
@@ -545,7 +551,8 @@ def eye_inside(b, x, y, z):
     the bricks of the grid cells within that distance are searched (a few microseconds; a
     scan of every brick's bounds took ~0.3 ms per frame at 0.5M spheres)."""
     h = b.cell[0]
-    rmax = b.rmax[0]
+    # A hair wider than the largest radius: _brick_of's rounding at a cell boundary.
+    rmax = b.rmax[0] + 1e-9 * h
     x0, x1 = _cell_range(x, rmax, b.lo[0], h, b.dims[0])
     y0, y1 = _cell_range(y, rmax, b.lo[1], h, b.dims[1])
     z0, z1 = _cell_range(z, rmax, b.lo[2], h, b.dims[2])

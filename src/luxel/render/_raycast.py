@@ -114,7 +114,7 @@ def splat_phong(b, raster, rect, near, bstart, items, order, band, hits, depth, 
     """Splat each band (``_raster.prepare``'s ``Splat``) and shade it with Phong at once, as
     ``splat_plt_raw`` does for PLTs: the image of ``raster_visibility`` then
     ``phong_kernel``, bit for bit (measured 2-8% faster: the band's hits and depths are
-    still in cache, and a thread's shadow rays start from one 32-row band)."""
+    still in cache, and a thread's shadow rays start from one 64-row band)."""
     h = hits.shape[0]
     none = np.empty((3, 0, 0), np.float32)
     for oi in numba.prange(order.shape[0]):
