@@ -9,6 +9,10 @@ Splitting the passes measured 2x faster than shading inside the traversal loop (
 ms per 1024x1024 frame, one thread, 0.5M spheres): the inlined shadow traversal no longer
 crowds the primary traversal's loop. Rows go to threads in interleaved bands so that both
 threads get a fair share of the expensive rows.
+
+With splatted visibility (the default) the two passes run band by band in one kernel,
+``splat_phong``: the band is splatted (``_raster._raster_band``), then shaded by the same
+thread with the same row code (``_phong_rows``) while its hits and depths are in cache.
 """
 
 from __future__ import annotations
