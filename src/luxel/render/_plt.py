@@ -223,13 +223,17 @@ def _pca_rows(raster, hits, depth, off, centers, colors, background, planes, coe
             col = cols[q]
             i = hits[row, col]
             mi = index[i]
-            t = 0.0
+            t = np.float32(0.0)
             if mi >= 0:
-                fy = a[q]
-                fx = b[q]
-                w00 = (1.0 - fy) * (1.0 - fx)
-                w01 = (1.0 - fy) * fx
-                w10 = fy * (1.0 - fx)
+                # float32 throughout, like the planes and coefficients: no conversion per
+                # plane value read (36 a pixel), and each sum has only K+1 terms (error
+                # ~3e-7). 16.3 -> 14.6 ms for the fused kernel at 0.5M, 1024x1024.
+                fy = np.float32(a[q])
+                fx = np.float32(b[q])
+                one = np.float32(1.0)
+                w00 = (one - fy) * (one - fx)
+                w01 = (one - fy) * fx
+                w10 = fy * (one - fx)
                 w11 = fy * fx
                 o00 = o[0, q]
                 o01 = o[1, q]
