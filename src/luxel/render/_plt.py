@@ -182,6 +182,8 @@ def _raw_rows(raster, hits, depth, off, centers, colors, background, tex, index,
               tw, param, r0, r1, image):
     """Shade rows r0..r1-1 of ``image`` from raw (or VQ) textures (see plt_raw_kernel)."""
     w = hits.shape[1]
+    one = np.float32(1.0)
+    factor32 = np.float32(factor)
     cols = np.empty(w, np.int64)
     a = np.empty(w)
     b = np.empty(w)
@@ -194,12 +196,15 @@ def _raw_rows(raster, hits, depth, off, centers, colors, background, tex, index,
             col = cols[q]
             i = hits[row, col]
             k = index[i]
-            t = 0.0
+            t = np.float32(0.0)
             if k >= 0:
-                fy = a[q]
-                fx = b[q]
-                t = ((1.0 - fy) * ((1.0 - fx) * tex[k, o[0, q]] + fx * tex[k, o[1, q]])
-                     + fy * ((1.0 - fx) * tex[k, o[2, q]] + fx * tex[k, o[3, q]])) * factor
+                # float32, like the PCA lookup (2% of the fused kernel; T to ~1e-7).
+                fy = np.float32(a[q])
+                fx = np.float32(b[q])
+                t = ((one - fy) * ((one - fx) * np.float32(tex[k, o[0, q]])
+                                   + fx * np.float32(tex[k, o[1, q]]))
+                     + fy * ((one - fx) * np.float32(tex[k, o[2, q]])
+                             + fx * np.float32(tex[k, o[3, q]]))) * factor32
             image[row, col, 0] = colors[i, 0] * t
             image[row, col, 1] = colors[i, 1] * t
             image[row, col, 2] = colors[i, 2] * t
