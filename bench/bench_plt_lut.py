@@ -30,10 +30,23 @@ import luxel  # noqa: E402
 from luxel._sphere import EQUAL_AREA, _taps  # noqa: E402
 from luxel.config import njit, pjit, threads  # noqa: E402
 from luxel.render import bricks_for  # noqa: E402
-from luxel.render._plt import _angles, plt_raw_kernel, row_offsets  # noqa: E402
+from luxel.render._plt import _angles, _offsets_from_depth, plt_raw_kernel  # noqa: E402
 from luxel.render._raster import raster_visibility  # noqa: E402
 from luxel.render._raycast import band_order  # noqa: E402
 from luxel.render.plt import load_plts  # noqa: E402
+
+
+@njit(inline="always")
+def row_offsets(raster, hits, depth, centers, row, cols, a, b, c):
+    """The foreground pixels of one image row: their columns to ``cols[:m]`` and the visible
+    point's offset from its sphere's centre to ``a, b, c[:m]``; returns m."""
+    m = 0
+    for col in range(hits.shape[1]):
+        if hits[row, col] >= 0:
+            cols[m] = col
+            m += 1
+    _offsets_from_depth(raster, hits, depth, centers, row, cols, m, a, b, c)
+    return m
 
 
 @njit

@@ -312,7 +312,6 @@ def render(
     else:
         image = np.empty((camera.height, camera.width, 3), np.float32)
     with _threads(threads if threads is not None else get_threads()) as nt:
-        bands = band_order(hs, nt)
         hits, depth = _scratch(hs, ws)
         shaded = image if ss == 1 else np.empty((hs, ws, 3), np.float32)
         if visibility == "raster" and ref_model is None:
@@ -332,6 +331,7 @@ def render(
                 splat_plt_raw(*head, _offsets(ws), f.positions, cols, bg, src.tex, src.index,
                               src.factor, src.res, src.res, src.param, shaded)
         else:
+            bands = band_order(hs, nt)
             if visibility == "raster":
                 raster_visibility(bricks_for(f), raster, hits, depth, nt)
             else:

@@ -57,19 +57,6 @@ def _offsets_from_depth(raster, hits, depth, centers, row, cols, m, a, b, c):
 
 
 @njit(inline="always")
-def row_offsets(raster, hits, depth, centers, row, cols, a, b, c):
-    """The foreground pixels of one image row: their columns to ``cols[:m]`` and the visible
-    point's offset from its sphere's centre to ``a, b, c[:m]`` (unnormalised); returns m."""
-    m = 0
-    for col in range(hits.shape[1]):
-        if hits[row, col] >= 0:
-            cols[m] = col
-            m += 1
-    _offsets_from_depth(raster, hits, depth, centers, row, cols, m, a, b, c)
-    return m
-
-
-@njit(inline="always")
 def _angles(m, th, tw, param, a, b, c):
     """Offsets from the centre (a, b, c)[:m] -> continuous texture coordinates (row, col) in
     a[:m], b[:m] (see :func:`texcoord`). No gathers and no branches: LLVM vectorises it."""
@@ -100,7 +87,7 @@ def _tap_arrays(m, th, tw, a, b, o):
     """Texture coordinates (a, b)[:m] -> the four bilinear taps' flat offsets ``o[0:4, :m]``
     and the fractions (fy, fx) in a[:m], b[:m]: ``_sphere._taps`` over a whole row, with
     selects for the wrap in phi, so that LLVM vectorises it (the lookup loop after it is
-    gathers only; 1.1 ms off a 0.5M 1024x1024 frame on two threads)."""
+    gathers only; 1.2 ms off a 0.5M 1024x1024 frame on two threads)."""
     for q in range(m):
         y = a[q] - 0.5
         x = b[q] - 0.5
@@ -178,17 +165,20 @@ def _row_taps(raster, hits, depth, off, r0, centers, colors, background, rows, i
 
 
 @njit(inline="always")
+def _row_buffers(w):
+    """Scratch of the row loops for rows w pixels wide: (cols, a, b, c, o)."""
+    return (np.empty(w, np.int64), np.empty(w), np.empty(w), np.empty(w),
+            np.empty((4, w), np.int64))
+
+
+@njit(inline="always")
 def _raw_rows(raster, hits, depth, off, centers, colors, background, tex, index, factor, th,
               tw, param, r0, r1, image):
     """Shade rows r0..r1-1 of ``image`` from raw (or VQ) textures (see plt_raw_kernel)."""
     w = hits.shape[1]
     one = np.float32(1.0)
     factor32 = np.float32(factor)
-    cols = np.empty(w, np.int64)
-    a = np.empty(w)
-    b = np.empty(w)
-    c = np.empty(w)
-    o = np.empty((4, w), np.int64)
+    cols, a, b, c, o = _row_buffers(w)
     for row in range(r0, r1):
         m = _row_taps(raster, hits, depth, off, r0, centers, colors, background, tex, index,
                       th, tw, param, row, cols, a, b, c, o, image)
@@ -216,11 +206,7 @@ def _pca_rows(raster, hits, depth, off, centers, colors, background, planes, coe
     """Shade rows r0..r1-1 of ``image`` from a PCA representation (see plt_pca_kernel)."""
     w = hits.shape[1]
     kk = coef.shape[1]
-    cols = np.empty(w, np.int64)
-    a = np.empty(w)
-    b = np.empty(w)
-    c = np.empty(w)
-    o = np.empty((4, w), np.int64)
+    cols, a, b, c, o = _row_buffers(w)
     for row in range(r0, r1):
         m = _row_taps(raster, hits, depth, off, r0, centers, colors, background, coef, index,
                       th, tw, param, row, cols, a, b, c, o, image)
