@@ -26,8 +26,8 @@ from _common import best_of, commit, machine, table  # noqa: E402
 from luxel import accel  # noqa: E402
 from luxel.accel import any_hit  # noqa: E402
 from luxel.config import max_threads, pjit, threads  # noqa: E402
-from luxel.render import Camera, Phong  # noqa: E402
-from luxel.render._raycast import band_order, visibility_kernel  # noqa: E402
+from luxel.rendering import Camera, Phong  # noqa: E402
+from luxel.rendering._phong_kernels import band_order, visibility_kernel  # noqa: E402
 from luxel.scene import examples  # noqa: E402
 
 

@@ -34,7 +34,7 @@ sys.path.insert(0, __file__.rsplit("/", 1)[0])
 from _common import commit, machine, table  # noqa: E402
 
 from luxel import accel  # noqa: E402
-from luxel.bake import (AmbientOcclusion, DiffuseInterreflection, _check,  # noqa: E402
+from luxel.baking import (AmbientOcclusion, DiffuseInterreflection, _check,  # noqa: E402
                         as_prepass, bake_chunk, bake_frame, gather_chunk_textures,
                         neighbours_for, recipe_chunk)
 from luxel.config import max_threads, threads  # noqa: E402

@@ -36,7 +36,7 @@ from _common import machine, table
 import luxel
 from luxel.compress import pca, vq
 from luxel.compress.metrics import error_stats
-from luxel.compress.pca import moments, principal_axes
+from luxel.compress.principal import moments, principal_axes
 from luxel.config import get_threads
 
 CH = 8192  # rows per chunk of the big GEMMs (memory bound only)

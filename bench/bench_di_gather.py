@@ -42,7 +42,7 @@ from _common import commit, machine, table  # noqa: E402
 
 import luxel  # noqa: E402
 from luxel import accel  # noqa: E402
-from luxel.bake import (DiffuseInterreflection, as_prepass, bake_chunk,  # noqa: E402
+from luxel.baking import (DiffuseInterreflection, as_prepass, bake_chunk,  # noqa: E402
                         gather_chunk_textures, neighbours_for)
 from luxel.scene import examples  # noqa: E402
 

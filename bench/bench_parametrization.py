@@ -28,7 +28,7 @@ sys.path.insert(0, __file__.rsplit("/", 2)[0])
 from _common import commit, machine, table  # noqa: E402
 
 from luxel._sphere import EQUAL_AREA, LATLONG, normal_to_texcoord  # noqa: E402
-from luxel.bake import AmbientOcclusion, bake  # noqa: E402
+from luxel.baking import AmbientOcclusion, bake  # noqa: E402
 from luxel.scene import examples  # noqa: E402
 from tests.naive import ray_spheres  # noqa: E402
 

@@ -29,11 +29,11 @@ from _common import commit, machine, table  # noqa: E402
 import luxel  # noqa: E402
 from luxel._sphere import EQUAL_AREA, _taps  # noqa: E402
 from luxel.config import njit, pjit, threads  # noqa: E402
-from luxel.render import bricks_for  # noqa: E402
-from luxel.render._plt import _angles, _offsets_from_depth, plt_raw_kernel  # noqa: E402
-from luxel.render._raster import raster_visibility  # noqa: E402
-from luxel.render._raycast import band_order  # noqa: E402
-from luxel.render.plt import load_plts  # noqa: E402
+from luxel.rendering import bricks_for  # noqa: E402
+from luxel.rendering._plt import _angles, _offsets_from_depth, plt_raw_kernel  # noqa: E402
+from luxel.rendering._raster import raster_visibility  # noqa: E402
+from luxel.rendering._phong_kernels import band_order  # noqa: E402
+from luxel.rendering.plt import load_plts  # noqa: E402
 
 
 @njit(inline="always")

@@ -95,8 +95,8 @@ def interleaved_fps(source, cams, columns: dict, block: int) -> dict:
 
 
 def speed(root: Path, sizes: list[str], frames: int, size: int, block: int = 10) -> None:
-    from luxel.render import load_plts
-    from luxel.render import accel_for
+    from luxel.rendering import load_plts
+    from luxel.rendering import accel_for
 
     print(f"# bench_table3 — {time.strftime('%Y-%m-%d')} — commit {commit()}")
     print(f"# machine: {machine()}")
@@ -128,7 +128,7 @@ def speed(root: Path, sizes: list[str], frames: int, size: int, block: int = 10)
 def quality(root: Path, ref_samples: int, size: int) -> None:
     from luxel import compress
     from luxel import store as lstore
-    from luxel.render.diff import diff
+    from luxel.rendering.comparison import diff
 
     p = root / "cb40x40x30_di.zarr"
     luxel_cli = str(Path(sys.executable).with_name("luxel"))
@@ -143,7 +143,7 @@ def quality(root: Path, ref_samples: int, size: int) -> None:
     st = luxel.open(p)
     f = st.scene[0]
     cam = luxel.Camera.fit(f, width=size, height=size)
-    from luxel.bake.models import model_from_dict
+    from luxel.baking.models import model_from_dict
 
     model = model_from_dict(st.plt_status(0)["params"])
     t = time.perf_counter()

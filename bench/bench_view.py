@@ -103,7 +103,7 @@ def server_fps(url: str, size: int, seconds: float, modes) -> list[dict]:
 def render_only_fps(store, size: int, seconds: float, mode: str, rep: str) -> float:
     """luxel.render alone on the viewer's default view, orbiting 1 degree per frame."""
     import luxel
-    from luxel.render import accel_for, load_plts
+    from luxel.rendering import accel_for, load_plts
 
     f = store.scene[0]
     cam = luxel.Camera.fit(f, width=size, height=size)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from luxel.bake import AmbientOcclusion, BakeError, DiffuseInterreflection, Sun, bake
+from luxel.baking import AmbientOcclusion, BakeError, DiffuseInterreflection, Sun, bake
 from luxel.scene import examples
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import zarr
 
-from luxel.bake import (AmbientOcclusion, BakeError, DiffuseInterreflection, Sun, _check,
+from luxel.baking import (AmbientOcclusion, BakeError, DiffuseInterreflection, Sun, _check,
                         as_prepass, bake, bake_to_store, gather_chunk_textures, neighbours_for)
 from luxel import accel
 from luxel.scene import Frame, examples

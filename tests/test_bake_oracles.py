@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from luxel.bake import AmbientOcclusion, DiffuseInterreflection, Sun, bake
+from luxel.baking import AmbientOcclusion, DiffuseInterreflection, Sun, bake
 from luxel.scene import Frame, examples
 from tests.naive import ao_monte_carlo, texel_quadrature
 

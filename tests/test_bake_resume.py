@@ -11,7 +11,7 @@ import pytest
 import zarr
 
 import luxel
-from luxel.bake import AmbientOcclusion, DiffuseInterreflection, bake, bake_to_store
+from luxel.baking import AmbientOcclusion, DiffuseInterreflection, bake, bake_to_store
 from luxel.scene import examples
 from luxel.store import StoreError, create
 from luxel.store import open as open_store

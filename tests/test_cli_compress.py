@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import luxel.store as ls
-from luxel.bake import AmbientOcclusion, bake_to_store
+from luxel.baking import AmbientOcclusion, bake_to_store
 from luxel.cli import main
 from luxel.compress import load_rep, pca
 from luxel.scene import examples

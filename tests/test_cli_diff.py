@@ -8,8 +8,8 @@ import pytest
 from PIL import Image
 
 from luxel.cli import main
-from luxel.render import write_png
-from luxel.render.diff import diff
+from luxel.rendering import write_png
+from luxel.rendering.comparison import diff
 
 
 def _run(args):

@@ -16,15 +16,15 @@ from PIL import Image
 
 import luxel
 import luxel.store as ls
-from luxel.bake import AmbientOcclusion, bake_to_store
+from luxel.baking import AmbientOcclusion, bake_to_store
 from luxel.cli import main
 from luxel.compress import compress_store
-from luxel.render import Camera
-from luxel.render.image import to_srgb8
+from luxel.rendering import Camera
+from luxel.rendering.image import to_srgb8
 from luxel.scene import examples
 
 # the module (the attribute luxel.render is the function)
-lr = importlib.import_module("luxel.render")
+lr = importlib.import_module("luxel.rendering")
 VIEW = (-1.0, 1.3, -0.9)
 
 

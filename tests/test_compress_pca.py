@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from luxel.compress import PCA, pca, synthetic
-from luxel.compress.pca import moments
+from luxel.compress.principal import moments
 
 
 @pytest.fixture(scope="module")

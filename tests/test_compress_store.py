@@ -8,7 +8,7 @@ import pytest
 
 import luxel.store as ls
 import luxel.store._reps as reps_mod
-from luxel.bake import AmbientOcclusion, bake_to_store
+from luxel.baking import AmbientOcclusion, bake_to_store
 from luxel.compress import (PCA, VQ, CompressError, Culled, compress_store, cull, load_rep, pca,
                             rep_name, synthetic, vq)
 from luxel.scene import Scene, examples

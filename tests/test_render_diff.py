@@ -1,4 +1,4 @@
-"""luxel.render.diff: RMSE / PSNR / SSIM over the foreground, masks, the error image."""
+"""luxel.rendering.comparison: RMSE / PSNR / SSIM over the foreground, masks, the error image."""
 
 import math
 
@@ -7,8 +7,8 @@ import pytest
 from skimage.metrics import structural_similarity
 
 from luxel.errors import RenderError
-from luxel.render.colors import linear_to_srgb, srgb_to_linear
-from luxel.render.diff import diff
+from luxel.rendering.colors import linear_to_srgb, srgb_to_linear
+from luxel.rendering.comparison import diff
 
 
 def _image(h=40, w=48, seed=0):

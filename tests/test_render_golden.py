@@ -11,7 +11,7 @@ import pytest
 from PIL import Image
 
 import luxel
-from luxel.render import to_srgb8
+from luxel.rendering import to_srgb8
 from tests.make_golden import GOLDEN, cases
 
 CASES = cases()

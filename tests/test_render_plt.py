@@ -9,9 +9,9 @@ import pytest
 import luxel
 from luxel import compress
 from luxel.errors import RenderError
-from luxel.render import load_plts, plt_source
-from luxel.render._plt import atan2_fast, bilinear_taps, texcoord
-from luxel.render.plt import KIND_PCA
+from luxel.rendering import load_plts, plt_source
+from luxel.rendering._plt import atan2_fast, bilinear_taps, texcoord
+from luxel.rendering.plt import KIND_PCA
 from luxel.scene import Frame, examples
 from tests.naive import render_plt
 
@@ -61,9 +61,9 @@ def test_fused_splat_and_lookup_equal_the_two_passes(threads):
     offsets the splat kept; the image is that of raster_visibility then plt_raw_kernel /
     plt_pca_kernel (same hits; offsets rounded to float32: T within 2e-6), for every
     representation kind, and the ray-cast visibility gives the same picture."""
-    from luxel.render import _plt, bricks_for
-    from luxel.render._raster import raster_visibility
-    from luxel.render._raycast import band_order
+    from luxel.rendering import _plt, bricks_for
+    from luxel.rendering._raster import raster_visibility
+    from luxel.rendering._phong_kernels import band_order
 
     scene = examples.cracked_block(9, 8, 7, seed=3)
     f = scene[0]
@@ -198,7 +198,7 @@ def test_representations_render_as_their_decode():
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
     from luxel import store as lstore
-    from luxel.bake._driver import bake_to_store
+    from luxel.baking._driver import bake_to_store
 
     path = tmp_path_factory.mktemp("plt") / "s.zarr"
     lstore.create(path, examples.cracked_block(8, 8, 6, seed=2))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import luxel
-from luxel.render._raster import build_bricks
+from luxel.rendering._raster import build_bricks
 from luxel.scene import Frame, examples
 from tests.naive import ray_spheres
 
@@ -47,7 +47,7 @@ def test_cube_matches(threads):
 def test_depth_equals_the_oracle():
     f = examples.cracked_block(12, 10, 8, seed=3)[0]
     cam = luxel.Camera.fit(f, width=80, height=64)
-    from luxel.render._raster import raster_visibility
+    from luxel.rendering._raster import raster_visibility
 
     hits = np.empty((64, 80), np.int32)
     depth = np.empty((64, 80))
@@ -151,7 +151,7 @@ def test_binning_in_parallel_keeps_the_serial_result(threads):
     # The bricks are binned in parallel over slabs of the outermost axis (2 per thread, or
     # fewer when there are fewer slabs): any thread count gives the same hits and depths,
     # also with fewer slabs than parts.
-    from luxel.render._raster import raster_visibility
+    from luxel.rendering._raster import raster_visibility
 
     for f in (examples.cracked_block(16, 12, 2, seed=1)[0], examples.gas(3000, 0.05, seed=3)[0]):
         cam = luxel.Camera.fit(f, direction=(0.3, -1, -0.6), width=70, height=50)
@@ -169,7 +169,7 @@ def test_binning_in_parallel_keeps_the_serial_result(threads):
 def test_eye_inside_matches_brute_force():
     # Points all over and around a packing with overlaps and mixed radii: the grid-cell
     # search finds a containing sphere exactly when one exists, the first in brick order.
-    from luxel.render._raster import eye_inside
+    from luxel.rendering._raster import eye_inside
 
     rng = np.random.default_rng(4)
     n = 3000
@@ -199,9 +199,9 @@ def test_eye_inside_matches_brute_force():
 def test_fused_phong_equals_the_two_passes(threads, shading):
     # render() splats and shades each band in one kernel (splat_phong): bit for bit the
     # image of raster_visibility then phong_kernel.
-    from luxel.render import Phong, _raycast, accel_for, bricks_for
-    from luxel.render._raster import raster_visibility
-    from luxel.render.colors import resolve_colors
+    from luxel.rendering import Phong, _phong_kernels, accel_for, bricks_for
+    from luxel.rendering._raster import raster_visibility
+    from luxel.rendering.colors import resolve_colors
 
     f = examples.cracked_block(12, 10, 8, seed=5)[0]
     cam = luxel.Camera.fit(f, direction=(-1, 1.3, -0.7), width=97, height=75)
@@ -215,11 +215,11 @@ def test_fused_phong_equals_the_two_passes(threads, shading):
     cols = resolve_colors(f, None, "viridis", None)
     with luxel.config.threads(threads):
         raster_visibility(bricks_for(f), cam.raster(), h2, d2, threads)
-        _raycast.phong_kernel(accel_for(f), cam.raster(), h2, d2, cols,
+        _phong_kernels.phong_kernel(accel_for(f), cam.raster(), h2, d2, cols,
                               np.array([0.1, 0.2, 0.3]),
-                              {"phong": _raycast.SHADE_PHONG,
-                               "phong-shadows": _raycast.SHADE_PHONG_SHADOWS}[shading],
-                              params, ph.world_light(cam), _raycast.band_order(75, threads), 4,
+                              {"phong": _phong_kernels.SHADE_PHONG,
+                               "phong-shadows": _phong_kernels.SHADE_PHONG_SHADOWS}[shading],
+                              params, ph.world_light(cam), _phong_kernels.band_order(75, threads), 4,
                               ref)
     assert np.array_equal(hits, h2)
     assert 0.2 < (hits >= 0).mean() < 0.9

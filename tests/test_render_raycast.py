@@ -5,8 +5,8 @@ import pytest
 
 import luxel
 from luxel.errors import RenderError
-from luxel.render import Phong
-from luxel.render.colors import srgb_to_linear
+from luxel.rendering import Phong
+from luxel.rendering.colors import srgb_to_linear
 from luxel.scene import Frame, examples
 from tests.naive import render_phong
 

@@ -8,9 +8,9 @@ import pytest
 
 import luxel
 from luxel.errors import RenderError
-from luxel.render import reference_T
-from luxel.render._raycast import band_order
-from luxel.render._raster import build_bricks, raster_visibility
+from luxel.rendering import reference_T
+from luxel.rendering._phong_kernels import band_order
+from luxel.rendering._raster import build_bricks, raster_visibility
 from luxel.scene import Frame, examples
 
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from luxel.errors import CameraError, ReadError
-from luxel.render import Camera
-from luxel.render.camera_path import CameraPath, Keyframe, load_camera_path
-from luxel.render.series import MovieWriter, eye_inside, particles_in_view, prefetch
+from luxel.rendering import Camera
+from luxel.rendering.camera_path import CameraPath, Keyframe, load_camera_path
+from luxel.rendering.series import MovieWriter, eye_inside, particles_in_view, prefetch
 from luxel.scene import examples
 
 

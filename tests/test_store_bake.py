@@ -296,7 +296,7 @@ def test_prepass_lifecycle_and_full_disk(tmp_path: Path, monkeypatch) -> None:
     pre = w2.read_prepass()
     # What the store gives back is what the in-memory bake feeds its gather (bake.as_prepass),
     # bit for bit: resumed and uninterrupted bakes read the same pre-pass.
-    from luxel.bake import as_prepass
+    from luxel.baking import as_prepass
 
     tiny = _expected() * 1e-9  # below float16's range: 0 in both
     np.testing.assert_array_equal(pre, as_prepass(_expected()))

@@ -32,7 +32,7 @@ if not Path(CHROMIUM).exists():
 sync_api = pytest.importorskip("playwright.sync_api", reason="browser tests skipped: Playwright "
                                "is not installed (pip install -e '.[test]')")
 
-from luxel.render import to_srgb8  # noqa: E402
+from luxel.rendering import to_srgb8  # noqa: E402
 from luxel.view import ViewServer  # noqa: E402
 
 from .test_view_server import build_store  # noqa: E402
@@ -156,7 +156,7 @@ def test_webgl_plt_equal_area_matches_cpu_renderer(browser, tmp_path_factory):
     c = compare(gl, ref, fg)
     assert c["mask_mismatch"] < 0.005 and c["mean"] < 0.6 and c["p99"] <= 2, c
     # Read as lat-long, the same textures would land elsewhere: the parametrization matters.
-    from luxel.render import plt_source
+    from luxel.rendering import plt_source
 
     wrong, _ = cpu(st, "plt", plts=plt_source(st.plts(0)[0], parametrization="latlong"))
     assert compare(gl, wrong, fg)["mean"] > 3 * c["mean"] + 0.5
@@ -488,7 +488,7 @@ def test_webgl_plt_against_analytic_texture(browser, tmp_path, parametrization):
     # rows are wide there: the cap reaches theta = 20 degrees at 16 rows).
     zc = np.abs(z[0])
     fg = (disc > 0.05) & (np.abs(normal[..., 2]) < zc)
-    from luxel.render.colors import DEFAULT_SRGB, linear_to_srgb, srgb_to_linear
+    from luxel.rendering.colors import DEFAULT_SRGB, linear_to_srgb, srgb_to_linear
 
     want = linear_to_srgb(srgb_to_linear(DEFAULT_SRGB)[None, None] *
                           _analytic_T(normal)[..., None]) * 255

@@ -33,7 +33,7 @@ def build_store(base: Path, parametrization: str = "latlong") -> Path:
     cull/pca8/pca5-f16/vq4 (lat-long, uint8), or a 1-frame raw-only store (equal-area,
     float16). Built once per
     pytest session (other view test modules reuse it through the same path)."""
-    from luxel.bake import AmbientOcclusion, bake_to_store
+    from luxel.baking import AmbientOcclusion, bake_to_store
     from luxel.compress import compress_store
     import luxel.store as ls
 
@@ -288,7 +288,7 @@ def test_server_side_rendering_matches_cpu_renderer(server, store_path):
     assert header["id"] == 5 and "error" not in header and header["render_ms"] > 0
     got = np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
     st = luxel.open(store_path)
-    from luxel.render import to_srgb8
+    from luxel.rendering import to_srgb8
 
     want = to_srgb8(luxel.render(st, cam, "plt", plts="vq4", colors="crack_distance",
                                               cmap="magma"))
@@ -307,7 +307,7 @@ def test_websocket_rejects_foreign_origin(server):
 
 
 def test_fast_srgb_matches_to_srgb8():
-    from luxel.render import to_srgb8
+    from luxel.rendering import to_srgb8
     from luxel.view._encode import srgb8
 
     x = np.random.default_rng(0).random((64, 64, 3)).astype(np.float32) ** 3 * 1.2

@@ -3,6 +3,12 @@
 API index
 =========
 
+Every dotted path below works after a plain ``import luxel`` (subpackages load on first
+use). The friendly functions ``luxel.read``, ``luxel.open``, ``luxel.bake``,
+``luxel.render`` and ``luxel.show`` are the front doors; the stages are the subpackages
+``luxel.scene``, ``luxel.io``, ``luxel.accel``, ``luxel.baking``, ``luxel.store``,
+``luxel.compress``, ``luxel.rendering``, ``luxel.view``.
+
 Scenes and files
     :class:`Scene`, :class:`Frame` — validated, immutable particle data (one or more frames)
     :func:`read` — open a particle file (npz/npy, XYZ/extXYZ, LAMMPS dump and data, GSD, HDF5, CSV)
@@ -10,7 +16,7 @@ Scenes and files
 Acceleration
     :func:`luxel.accel.build` — grid/BVH over spheres; closest-hit and any-hit ray queries
 Baking (precomputed luminance textures)
-    :func:`bake` — in memory; :func:`luxel.bake.bake_to_store` — into a store, resumable
+    :func:`bake` — in memory; :func:`luxel.baking.bake_to_store` — into a store, resumable
     :class:`AmbientOcclusion`, :class:`DiffuseInterreflection`, :class:`Sun` — shading models
 Store
     :func:`open` — a Zarr v3 store holding the scene, PLTs and compressed representations
@@ -22,42 +28,62 @@ Rendering
     textures, raw / VQ / PCA) / ``reference-ao`` / ``reference-di`` (per-pixel Monte Carlo)
     :class:`Phong` — shading parameters
     :func:`write_png`, :func:`write_npy` — image output (8-bit sRGB / linear float32)
-    :func:`luxel.render.diff` — RMSE, PSNR, SSIM of two images over their foreground
+    :func:`luxel.rendering.comparison` — RMSE, PSNR, SSIM of two images over their foreground
 Viewer
     :func:`luxel.view.serve` (``luxel view``) — the WebGL2 viewer in the browser
     :func:`show` — the same viewer in a Jupyter notebook
 Configuration
     :func:`luxel.config.threads` — thread count for the parallel kernels
 Errors
-    :mod:`luxel.errors` — SceneError, ReadError, CameraError, RenderError (all LuxelError)
+    :mod:`luxel.errors` — every error class (SceneError, ReadError, CameraError, RenderError,
+    BakeError, StoreError, CompressError, ViewError; all LuxelError)
+Renamed in 0.3 (the old spellings work until 0.4, with a DeprecationWarning)
+    ``luxel.bake.*`` -> ``luxel.baking.*``, ``luxel.render.*`` -> ``luxel.rendering.*``,
+    ``luxel.render.diff`` (module) -> ``luxel.rendering.comparison``, ``luxel.compress.vq`` /
+    ``.pca`` / ``.cull`` (modules) -> ``.quantization`` / ``.principal`` / ``.culling``
 """
 
 from __future__ import annotations
 
+import importlib as _importlib
+
 from . import errors
-from .bake.models import AmbientOcclusion, DiffuseInterreflection, Sun
-from .render import Camera, Phong, render, write_npy, write_png
+from .baking import bake
+from .baking.models import AmbientOcclusion, DiffuseInterreflection, Sun
+from .rendering import Camera, Phong, render, write_npy, write_png
 from .scene import Frame, Scene, examples
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 __all__ = ["AmbientOcclusion", "Camera", "DiffuseInterreflection", "Frame", "Phong", "Scene",
            "Sun", "bake", "errors", "examples", "open", "read", "render", "show", "write_npy",
            "write_png", "__version__"]
 
+#: Subpackages and modules reachable as attributes after ``import luxel``, imported on first
+#: use (PEP 562), so that ``luxel.compress.vq(...)`` works without ``import luxel.compress``
+#: while ``import luxel`` pays only for what it imports above.
+_SUBMODULES = frozenset({"accel", "baking", "cli", "compress", "config", "io", "rendering",
+                         "scene", "store", "study", "view"})
 
-def open(path, mode="r"):  # noqa: A001 - luxel.open(store) as in the issue
-    """Open a luxel store (see :func:`luxel.store.open`): ``.scene``, ``.plts(frame)``, ..."""
+
+def __getattr__(name: str):
+    if name in _SUBMODULES:
+        return _importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | _SUBMODULES)
+
+
+def open(path, mode="r"):  # noqa: A001 - luxel.open(store), as users type it
+    """Open a luxel store (see :func:`luxel.store.open`): ``.scene``, ``.plts(frame)``, ...
+
+    ``mode``: "r" (read only, default) or "r+" (read and write).
+    """
     from .store import open as _open
 
     return _open(path, mode=mode)
-
-
-def bake(scene, model, resolution=16, samples=None, seed=0, frames=None, progress=True, **kw):
-    """Bake luminance textures in memory (see :func:`luxel.bake.bake`)."""
-    from .bake import bake as _bake
-
-    return _bake(scene, model, resolution, samples, seed, frames, progress, **kw)
 
 
 def read(path, format=None, **options):  # noqa: A002 - mirrors luxel.io.read
@@ -73,3 +99,10 @@ def show(data, height=600, **options):
     from .view import show as _show
 
     return _show(data, height=height, **options)
+
+
+# luxel.bake / luxel.render as the deprecated module spellings of luxel.baking /
+# luxel.rendering, still callable as the functions (until 0.4; see _compat.py).
+from . import _compat  # noqa: E402
+
+_compat.install(__import__(__name__))

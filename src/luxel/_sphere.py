@@ -58,15 +58,6 @@ def ray_sphere(cx: float, cy: float, cz: float, r: float,
     return t1 if t1 >= 0.0 else INF
 
 
-@njit
-def normalize3(x: float, y: float, z: float) -> tuple[float, float, float]:
-    """Unit vector along (x, y, z); (0, 0, 0) stays (0, 0, 0)."""
-    n = math.sqrt(x * x + y * y + z * z)
-    if n == 0.0:
-        return 0.0, 0.0, 0.0
-    return x / n, y / n, z / n
-
-
 # --- Texture parametrizations -----------------------------------------------------------
 # A particle's texture has H rows and W columns in world axes (spheres are isotropic, no
 # per-particle frame). Columns are azimuth phi from +x towards +y: column j spans

@@ -50,15 +50,6 @@ def _source_hash() -> str:
     return h.hexdigest()[:16]
 
 
-def cache_dir() -> Path | None:
-    """Folder of the on-disk kernel cache (None when caching is off)."""
-    if not _CACHE:
-        return None
-    if numba.config.CACHE_DIR:
-        return Path(numba.config.CACHE_DIR)
-    return None
-
-
 if _CACHE and not os.environ.get("NUMBA_CACHE_DIR"):
     _base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "luxel" / "numba"
     numba.config.CACHE_DIR = str(_base / _source_hash())

@@ -2,7 +2,22 @@
 
 Every error that a user can cause (bad input files, invalid scenes, bad options) is a
 subclass of :class:`LuxelError`, so that the command-line interface can print it as one
-clear line and exit non-zero.
+clear line and exit non-zero. All of luxel's error classes live here (the stages re-export
+the ones they raise). Library messages speak of parameters (``samples=``, ``estimator=``),
+never of command-line flags: the CLI words its own messages.
+
+==================  ==============================================================
+class               raised for
+==================  ==============================================================
+SceneError          an invalid scene or frame
+ReadError           a file that cannot be read (names the file, line or frame)
+CameraError         a degenerate camera
+RenderError         an invalid render request
+BakeError           invalid bake parameters or inputs
+StoreError          a missing, foreign, newer, corrupt or unwritable store
+CompressError       invalid input to a compression function
+ViewError           a request the viewer's data source cannot answer (+ HTTP status)
+==================  ==============================================================
 """
 
 from __future__ import annotations
@@ -54,3 +69,27 @@ class CameraError(LuxelError, ValueError):
 
 class RenderError(LuxelError, ValueError):
     """A render request is invalid (unknown shading model, bad colours, ...)."""
+
+
+class BakeError(LuxelError, ValueError):
+    """Invalid bake parameters or inputs."""
+
+
+class StoreError(LuxelError, ValueError):
+    """A store is missing, not a luxel store, from a newer luxel, corrupt, or could not be written.
+
+    The message names the store path and, where it applies, the frame.
+    """
+
+
+class CompressError(LuxelError, ValueError):
+    """Invalid input to a compression function (empty, NaN, bad sizes, bad options)."""
+
+
+class ViewError(LuxelError, ValueError):
+    """A request the viewer's data source cannot answer (unknown frame, rep, array, ...);
+    ``status`` is the HTTP status the server answers with (default 404)."""
+
+    def __init__(self, message: str, status: int = 404) -> None:
+        super().__init__(message)
+        self.status = status

@@ -103,7 +103,7 @@ def model_from_args(kind: str, args: argparse.Namespace):
     options of :func:`model_options`; options of the other model are a UsageError."""
     import math
 
-    from ..bake import AmbientOcclusion, DiffuseInterreflection, Sun
+    from ..baking import AmbientOcclusion, DiffuseInterreflection, Sun
 
     flag = "--model" if getattr(args, "command", "") == "bake" else "--shading"
     if kind == "ao":

@@ -41,7 +41,7 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..bake import CHUNK_SIZE, bake_to_store, prepare_store
+    from ..baking import CHUNK_SIZE, bake_to_store, prepare_store
 
     model = model_from_args(args.model, args)
     if args.model == "ao" and (args.estimator or args.prepass_samples is not None):

@@ -30,9 +30,9 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..bake import DiffuseInterreflection, bake_to_store
+    from ..baking import DiffuseInterreflection, bake_to_store
     from ..compress import compress_store
-    from ..render import Camera, render, write_png
+    from ..rendering import Camera, render, write_png
     from ..scene import examples
     from ..store import create, open as open_store
 

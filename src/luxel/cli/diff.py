@@ -1,5 +1,5 @@
 """``luxel diff A B [-o err.png]``: RMSE, PSNR and SSIM of two images over their foreground,
-and a false-colour error image (see :mod:`luxel.render.diff` for the definitions)."""
+and a false-colour error image (see :mod:`luxel.rendering.comparison` for the definitions)."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ def _load(path: str):
     if p.suffix.lower() == ".png":
         from PIL import Image
 
-        from ..render.colors import srgb_to_linear
+        from ..rendering.colors import srgb_to_linear
 
         with Image.open(p) as im:
             return srgb_to_linear(np.asarray(im.convert("RGB"), np.float64) / 255.0)
@@ -60,8 +60,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ..errors import RenderError
-    from ..render.diff import diff
-    from ..render.image import write_png
+    from ..rendering.comparison import diff
+    from ..rendering.image import write_png
 
     background = floats(args.background, 3, "--background")
     a, b = _load(args.a), _load(args.b)

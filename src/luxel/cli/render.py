@@ -1,8 +1,8 @@
 """``luxel render FILE|STORE``: images, image sequences, movies and frame-rate benchmarks.
 
-The command only wires options to the public API: :func:`luxel.render.render` for the
-images, :mod:`luxel.render.camera_path` for keyframed cameras and
-:mod:`luxel.render.series` for prefetching, movies and camera checks. Every check that can
+The command only wires options to the public API: :func:`luxel.rendering.render` for the
+images, :mod:`luxel.rendering.camera_path` for keyframed cameras and
+:mod:`luxel.rendering.series` for prefetching, movies and camera checks. Every check that can
 fail (options, frames, textures, cameras) runs before the first file is written.
 """
 
@@ -145,7 +145,7 @@ def _shading_options(args: argparse.Namespace, store) -> dict:
 
 
 def _base_camera(args: argparse.Namespace, frame, wh: tuple[int, int]):
-    from ..render import Camera
+    from ..rendering import Camera
 
     w, h = wh
     up = floats(args.up, 3, "--up")
@@ -166,7 +166,7 @@ def _base_camera(args: argparse.Namespace, frame, wh: tuple[int, int]):
 
 def _shots(args: argparse.Namespace, frames: list[int], base) -> list[_Shot]:
     """Pair data frames with cameras: fixed, orbit or keyframed path (docs/render.md)."""
-    from ..render.camera_path import load_camera_path
+    from ..rendering.camera_path import load_camera_path
 
     m = len(frames)
     if args.camera_path is not None:
@@ -195,7 +195,7 @@ def _check_cameras(shots: list[_Shot], frame, source: str) -> None:
     """Refuse a camera inside a particle (any camera, against the first frame) or one that
     sees nothing (the first image), before anything is rendered."""
     from ..errors import RenderError
-    from ..render.series import eye_inside, particles_in_view
+    from ..rendering.series import eye_inside, particles_in_view
 
     seen = set()
     for s in shots:
@@ -253,10 +253,10 @@ def run(args: argparse.Namespace) -> int:
 
     from ..config import get_threads
     from ..errors import CameraError, RenderError
-    from ..render import Phong, resolve_rep, write_npy, write_png
-    from ..render import render as render_image
-    from ..render.image import to_srgb8
-    from ..render.series import MovieWriter, prefetch
+    from ..rendering import Phong, resolve_rep, write_npy, write_png
+    from ..rendering import render as render_image
+    from ..rendering.image import to_srgb8
+    from ..rendering.series import MovieWriter, prefetch
 
     wh = size(args.size)
     if args.orbit is not None and args.camera_path is not None:
@@ -315,7 +315,7 @@ def run(args: argparse.Namespace) -> int:
     _check_cameras(shots, first, source)
     pngs, npys = ([], []) if args.bench else _outputs(args, shots)
 
-    render_mod = importlib.import_module("luxel.render")  # the attribute luxel.render is the function
+    render_mod = importlib.import_module("luxel.rendering")  # the attribute luxel.render is the function
 
     def load(k: int):
         """Everything an image of frame k needs, prepared in the prefetch thread."""
@@ -448,6 +448,6 @@ def _default(param: str):
     """The renderer's default for keyword ``param`` (None if it has no such parameter)."""
     import inspect
 
-    render_fn = importlib.import_module("luxel.render").render
+    render_fn = importlib.import_module("luxel.rendering").render
     p = inspect.signature(render_fn).parameters.get(param)
     return None if p is None or p.default is inspect.Parameter.empty else p.default

@@ -20,11 +20,11 @@ storage (res^2 bytes per particle).
 from __future__ import annotations
 
 from ._common import CompressError
-from .cull import Culled, cull
+from .culling import Culled, cull
 from .metrics import Metrics
-from .pca import PCA, pca
+from .principal import PCA, pca
 from .store import compress_store, load_rep, rep_name
-from .vq import VQ, vq
+from .quantization import VQ, vq
 
 __all__ = ["CompressError", "Culled", "Metrics", "PCA", "VQ", "compress_store", "cull",
            "load_rep", "pca", "rep_name", "vq"]

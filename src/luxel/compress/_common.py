@@ -4,11 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import LuxelError
-
-
-class CompressError(LuxelError, ValueError):
-    """Invalid input to a compression function (empty, NaN, bad sizes, bad options)."""
+from ..errors import CompressError
 
 
 def check_textures(textures: object, *, name: str = "textures") -> np.ndarray:

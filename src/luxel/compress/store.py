@@ -32,10 +32,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._common import CompressError
-from .cull import Culled, cull as _cull
+from .culling import Culled, cull as _cull
 from .metrics import Metrics
-from .pca import PCA, pca as _pca
-from .vq import VQ, vq as _vq
+from .principal import PCA, pca as _pca
+from .quantization import VQ, vq as _vq
 
 if TYPE_CHECKING:
     from ..store import Store

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import LuxelError
+from ..errors import LuxelError, StoreError
 
 #: Layout version written into the root attributes. Bump it (and add a migration) whenever a
 #: reader of the old layout would misread the new one.
@@ -32,11 +32,6 @@ ATTRIBUTES = "attributes"
 REQUIRED_FRAME_ARRAYS = {"positions": (2, "f"), "radii": (1, "f"), "types": (1, "i")}
 
 
-class StoreError(LuxelError, ValueError):
-    """A store is missing, not a luxel store, from a newer luxel, corrupt, or could not be written.
-
-    The message names the store path and, where it applies, the frame.
-    """
 
 
 def frame_key(k: int) -> str:

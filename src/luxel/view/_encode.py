@@ -1,6 +1,6 @@
 """Linear float image -> 8-bit sRGB, fast enough for streaming frames (a numba kernel).
 
-``luxel.render.to_srgb8`` evaluates the sRGB transfer function per pixel in float64 (about
+``luxel.rendering.to_srgb8`` evaluates the sRGB transfer function per pixel in float64 (about
 60 ms for 1024x1024 here); the server-side viewer mode needs the same bytes in a few
 milliseconds, so it quantises the clipped linear value to one of ``LUT_SIZE`` levels and
 looks the 8-bit code up. With 2^14 levels the code differs from ``to_srgb8`` by at most one
@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 from ..config import pjit
-from ..render.colors import linear_to_srgb
+from ..rendering.colors import linear_to_srgb
 
 LUT_SIZE = 1 << 14
 _LUT = np.round(linear_to_srgb(np.arange(LUT_SIZE) / (LUT_SIZE - 1)) * 255.0).astype(np.uint8)

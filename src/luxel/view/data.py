@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import LuxelError
+from ..errors import LuxelError, ViewError
 from ..scene import Frame, Scene
 
 #: Largest atlas layer edge a client may ask for (texels); WebGL2 guarantees 2048.
@@ -49,12 +49,6 @@ BLACK_TILE = 0xFFFFFFFF
 MAX_PCA_K = 16
 
 
-class ViewError(LuxelError, ValueError):
-    """A request the viewer's data source cannot answer (unknown frame, rep, array, ...)."""
-
-    def __init__(self, message: str, status: int = 404) -> None:
-        super().__init__(message)
-        self.status = status
 
 
 @dataclass(frozen=True)
@@ -134,7 +128,7 @@ def _codes_u8(t: np.ndarray, factor: float) -> np.ndarray:
 
 
 def _scalar_values(frame: Frame, name: str) -> np.ndarray:
-    from ..render.colors import scalar_values
+    from ..rendering.colors import scalar_values
 
     try:
         return scalar_values(frame, name)
@@ -252,7 +246,7 @@ class Source:
     # -- description ----------------------------------------------------------------------
     def info(self) -> dict[str, Any]:
         """JSON description: frames, counts, bounds, types, attributes, representations."""
-        from ..render.colors import DEFAULT_SRGB, srgb_to_linear, type_palette
+        from ..rendering.colors import DEFAULT_SRGB, srgb_to_linear, type_palette
 
         f0 = self.frame(0)
         lo, hi = f0.bounds()
@@ -364,7 +358,7 @@ def colormap_lut(name: str) -> np.ndarray:
     """
     import matplotlib
 
-    from ..render.colors import srgb_to_linear
+    from ..rendering.colors import srgb_to_linear
 
     try:
         cm = matplotlib.colormaps[name]

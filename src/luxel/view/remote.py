@@ -35,7 +35,7 @@ from ..errors import LuxelError
 from .data import Source, ViewError
 
 if TYPE_CHECKING:
-    from ..render import Camera
+    from ..rendering import Camera
 
 MODES = ("plt", "phong", "phong-shadows")
 MAX_EDGE = 4096
@@ -63,7 +63,7 @@ def _int(req: dict, key: str, default: int, lo: int, hi: int) -> int:
 
 def camera_from_request(req: dict) -> "Camera":
     """The :class:`luxel.Camera` of a request (ViewError 400 if malformed)."""
-    from ..render import Camera
+    from ..rendering import Camera
 
     eye, target = _vec(req, "eye"), _vec(req, "target")
     up = _vec(req, "up", (0.0, 0.0, 1.0))
@@ -89,7 +89,7 @@ class RemoteRenderer:
         self._buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
     def _colors_for(self, k: int, by: str, cmap: str, rng) -> np.ndarray:
-        from ..render.colors import resolve_colors
+        from ..rendering.colors import resolve_colors
 
         key = (k, by, cmap, None if rng is None else tuple(rng))
         c = self._colors.get(key)
@@ -108,7 +108,7 @@ class RemoteRenderer:
 
     @staticmethod
     def _default() -> np.ndarray:
-        from ..render.colors import DEFAULT_SRGB, srgb_to_linear
+        from ..rendering.colors import DEFAULT_SRGB, srgb_to_linear
 
         return srgb_to_linear(DEFAULT_SRGB)
 
@@ -117,7 +117,7 @@ class RemoteRenderer:
         key = (k, rep)
         obj = self._plts.get(key)
         if obj is None:
-            from ..render import load_plts
+            from ..rendering import load_plts
 
             if rep not in self.source.reps(k):
                 raise ViewError(f"frame {k} has no texture representation {rep!r}", 400)
@@ -143,8 +143,8 @@ class RemoteRenderer:
             return header, b""
 
     def _render(self, req: dict) -> dict:
-        from ..render import render
-        from ..render import accel_for
+        from ..rendering import render
+        from ..rendering import accel_for
         from ._encode import srgb8
 
         if not isinstance(req, dict):

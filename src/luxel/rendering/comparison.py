@@ -77,7 +77,7 @@ class DiffResult:
 
         ``vmax`` defaults to the largest per-pixel error (or 1e-12 for identical images, so
         the scale stays finite). Returns ``(image, vmax)``: image (H, W, 3) float32 *linear*
-        RGB, such that :func:`luxel.render.write_png` writes the colormap's own sRGB colours.
+        RGB, such that :func:`luxel.rendering.write_png` writes the colormap's own sRGB colours.
         """
         import matplotlib
 

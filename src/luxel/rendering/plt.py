@@ -1,6 +1,6 @@
 """Textures for ``shading="plt"``: whatever the user has, turned into what the kernels read.
 
-:func:`plt_source` accepts a (N, res, res) array of T, a :class:`luxel.bake.PLTs`, or a
+:func:`plt_source` accepts a (N, res, res) array of T, a :class:`luxel.baking.PLTs`, or a
 compressed representation (:class:`~luxel.compress.Culled`, :class:`~luxel.compress.VQ`,
 :class:`~luxel.compress.PCA`); :func:`load_plts` reads the raw PLTs or a representation of
 one frame of a store. Both return a :class:`PLTSource`, which ``render(..., plts=...)`` also
@@ -107,14 +107,14 @@ def plt_source(plts: object, *, parametrization: str | None = None, frame: int =
     Parameters
     ----------
     plts : (N, res, res) array of T (float; float16 and float64 are converted to float32),
-        :class:`luxel.bake.PLTs` (``frame`` picks the frame; its parametrization is used),
+        :class:`luxel.baking.PLTs` (``frame`` picks the frame; its parametrization is used),
         a :class:`~luxel.compress.Culled`, :class:`~luxel.compress.VQ` or
         :class:`~luxel.compress.PCA`, or a :class:`PLTSource` (returned unchanged)
     parametrization : "latlong" (default) or "equal-area" — how the textures were baked,
         when ``plts`` does not say itself
     name : label for messages (default: the kind)
     """
-    from ..bake import PLTs
+    from ..baking import PLTs
     from ..compress import PCA, VQ, Culled
 
     if isinstance(plts, PLTSource):

@@ -24,9 +24,9 @@ import numpy as np
 from .._rng import hash_key, uniform
 from .._sphere import cosine_direction
 from ..accel import any_hit, closest_hit
-from ..bake._sampling import sobol4_scrambled
+from ..baking._sampling import sobol4_scrambled
 from ..config import pjit
-from ._raycast import primary_dir
+from ._phong_kernels import primary_dir
 
 MODEL_AO = 0
 MODEL_DI = 1

@@ -34,7 +34,7 @@ from ..config import get_threads, max_threads
 from ..config import threads as _threads
 from ..errors import RenderError
 from ..scene import Frame, Scene
-from ._raycast import (SHADE_PHONG, SHADE_PHONG_SHADOWS, band_order, box_downsample,
+from ._phong_kernels import (SHADE_PHONG, SHADE_PHONG_SHADOWS, band_order, box_downsample,
                        phong_kernel, splat_phong, visibility_kernel)
 from .camera import Camera
 from .colors import resolve_colors, srgb_to_linear
@@ -45,7 +45,7 @@ from ._raster import prepare as prepare_splat
 from .image import to_srgb8, write_npy, write_png
 from .plt import KIND_PCA, PLTSource, load_plts, plt_source, resolve_rep
 from .reference import REFERENCE_SHADINGS, reference_model, reference_T
-from .diff import DiffResult, diff
+from .comparison import DiffResult, diff
 
 __all__ = ["Camera", "Phong", "render", "SHADINGS", "write_png", "write_npy", "to_srgb8",
            "resolve_colors", "PLTSource", "plt_source", "load_plts", "resolve_rep", "reference_T",
@@ -237,10 +237,10 @@ def render(
         ``plt``)
     camera : Camera, optional — default :meth:`Camera.fit` (800 x 600)
     shading : "phong", "phong-shadows", "plt", "reference-ao" or "reference-di"
-    colors : see :func:`luxel.render.colors.resolve_colors` (None, "type", an attribute
+    colors : see :func:`luxel.rendering.colors.resolve_colors` (None, "type", an attribute
         name, 3 linear RGB numbers, or (N, 3) linear RGB)
     frame : int — which frame of a Scene or Store
-    plts : for ``plt``: (N, res, res) float array of T, :class:`luxel.bake.PLTs`, a
+    plts : for ``plt``: (N, res, res) float array of T, :class:`luxel.baking.PLTs`, a
         compressed representation (Culled, VQ, PCA), a :class:`PLTSource`; or, rendering a
         Store, a representation name ("raw" (default), "cull", "vq4", "pca8", or "vq" /
         "pca" for the only one of that kind). Arrays are taken as lat-long; use

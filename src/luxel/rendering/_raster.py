@@ -1,6 +1,6 @@
 """Visibility by splatting: project sphere bricks front to back into a depth buffer.
 
-The alternative to casting a primary ray per pixel (``_raycast.visibility_kernel``), with
+The alternative to casting a primary ray per pixel (``_phong_kernels.visibility_kernel``), with
 the same output: ``hits`` (H, W) int32 and ``depth`` (H, W) float64, the distance along the
 unit pixel-centre ray to the nearest sphere. It is faster on dense packings because most
 spheres are hidden and are rejected a brick at a time:
@@ -19,7 +19,7 @@ spheres are hidden and are rejected a brick at a time:
    max-depth buffer, refreshed lazily); else its octants nearest the eye first, the same
    test per sphere, then every pixel of the sphere's exact screen bounds intersects its own
    ray with the sphere. ``raster_visibility`` runs it alone; the fused kernels
-   (``_plt.splat_plt_raw`` / ``_pca``, ``_raycast.splat_phong``) shade each band right
+   (``_plt.splat_plt_raw`` / ``_pca``, ``_phong_kernels.splat_phong``) shade each band right
    after it, in the same thread.
 
 Steps 1-3 are :func:`prepare`; the records of a band's bricks (scattered in memory, in the

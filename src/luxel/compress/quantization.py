@@ -23,7 +23,7 @@ from ._cells import cells_vq
 from ._common import CompressError, check_textures, zero_mask
 from ._pnn import labels_from_merges, pnn
 from .metrics import Metrics, measure
-from .pca import moments, principal_axes
+from .principal import moments, principal_axes
 
 #: Default cell size of the fast method (textures per cell); measured in docs/compress.md.
 FAST_CELL = 4096

@@ -13,11 +13,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..errors import LuxelError
-
-
-class BakeError(LuxelError, ValueError):
-    """Invalid bake parameters or inputs."""
+from ..errors import BakeError
 
 
 @dataclass(frozen=True)
@@ -71,7 +67,7 @@ class DiffuseInterreflection:
     """Light from a uniform sky (radiance ``sky``) and an optional :class:`Sun`, reaching a
     point directly or after up to ``bounces`` diffuse reflections off other particles of
     reflectance ``albedo``. How it is estimated is the bake's choice (``estimator=``: a
-    gather over a (B-1)-bounce pre-pass by default, or full paths; see :mod:`luxel.bake`).
+    gather over a (B-1)-bounce pre-pass by default, or full paths; see :mod:`luxel.baking`).
     """
 
     bounces: int = 3

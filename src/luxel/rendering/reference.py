@@ -17,8 +17,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..bake._sampling import sobol_table
-from ..bake.models import AmbientOcclusion, DiffuseInterreflection
+from ..baking._sampling import sobol_table
+from ..baking.models import AmbientOcclusion, DiffuseInterreflection
 from ..errors import RenderError
 from ._reference import MODEL_AO, MODEL_DI, reference_kernel
 

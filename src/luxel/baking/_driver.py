@@ -45,7 +45,7 @@ def bake_to_store(
     ----------
     store : luxel.store.Store opened "r+", or a path to one
     model, resolution, samples, seed, parametrization, sampler, estimator, prepass_samples :
-        as :func:`luxel.bake.bake`
+        as :func:`luxel.baking.bake`
     frames : frame indices (default: all frames of the store)
     force : discard an existing bake of a frame made with other parameters (else StoreError)
     dtype : "uint8" (default, as the paper: quantised over [0, model.scale()]) or "float16"

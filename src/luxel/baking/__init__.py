@@ -1,7 +1,7 @@
 """The bake: per-particle precomputed luminance textures (PLTs) by Monte Carlo integration.
 
 ``bake(scene, model)`` fills, for every particle of the chosen frames, a ``res x res``
-texture of T = E / (pi L_ref) (see :mod:`luxel.bake.models`) in the parametrization of
+texture of T = E / (pi L_ref) (see :mod:`luxel.baking.models`) in the parametrization of
 DESIGN.md (lat-long, or equal-area). Work is split into chunks of particles; each chunk is a
 pure function of (frame, acceleration structure, parameters, range), so the result is the
 same bits for any thread count, chunk size or interruption; with a store, finished chunks
