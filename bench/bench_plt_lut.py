@@ -29,7 +29,7 @@ from _common import commit, machine, table  # noqa: E402
 import luxel  # noqa: E402
 from luxel._sphere import EQUAL_AREA, _taps  # noqa: E402
 from luxel.config import njit, pjit, threads  # noqa: E402
-from luxel.rendering import bricks_for  # noqa: E402
+from luxel.rendering import renderer_for  # noqa: E402
 from luxel.rendering._plt import _angles, _offsets_from_depth, plt_raw_kernel  # noqa: E402
 from luxel.rendering._raster import raster_visibility  # noqa: E402
 from luxel.rendering._phong_kernels import band_order  # noqa: E402
@@ -168,7 +168,7 @@ def main() -> None:
     hits = np.empty((a.size, a.size), np.int32)
     depth = np.empty((a.size, a.size))
     with threads(nt):
-        raster_visibility(bricks_for(f), raster, hits, depth, nt)
+        raster_visibility(renderer_for(f).bricks, raster, hits, depth, nt)
     bands = band_order(a.size, nt)
     cols = np.ones((len(f), 3), np.float32)
     bg = np.ones(3, np.float32)

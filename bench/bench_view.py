@@ -103,13 +103,13 @@ def server_fps(url: str, size: int, seconds: float, modes) -> list[dict]:
 def render_only_fps(store, size: int, seconds: float, mode: str, rep: str) -> float:
     """luxel.render alone on the viewer's default view, orbiting 1 degree per frame."""
     import luxel
-    from luxel.rendering import accel_for, load_plts
+    from luxel.rendering import load_plts, renderer_for
 
     f = store.scene[0]
     cam = luxel.Camera.fit(f, width=size, height=size)
     kw = {"plts": load_plts(store, 0, rep)} if mode == "plt" else {}
     buf = np.empty((size, size, 3), np.float32)
-    acc = accel_for(f)
+    acc = renderer_for(f).accel
     for c in cam.orbit(3):  # warm-up: compilation, caches
         luxel.render(f, c, mode, out=buf, accel=acc, **kw)
     cams = cam.orbit(360)

@@ -286,16 +286,16 @@ def test_camera_and_option_errors_write_nothing(xyz, tmp_path, capsys, extra, co
 
 
 def test_ctrl_c_keeps_finished_frames_and_writes_no_movie(baked, tmp_path, monkeypatch, capsys):
-    real = lr.render
+    real = lr.Renderer.render
     calls = []
 
-    def render(*a, **kw):
+    def render(self, *a, **kw):
         calls.append(1)
         if len(calls) == 3:
             raise KeyboardInterrupt
-        return real(*a, **kw)
+        return real(self, *a, **kw)
 
-    monkeypatch.setattr(lr, "render", render)
+    monkeypatch.setattr(lr.Renderer, "render", render)
     old = tmp_path / "m.mp4"
     old.write_bytes(b"an older movie")
     assert _run(["render", baked, "--orbit", "5", "--size", "32x24", "--aa", "1",

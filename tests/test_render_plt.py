@@ -61,7 +61,7 @@ def test_fused_splat_and_lookup_equal_the_two_passes(threads):
     offsets the splat kept; the image is that of raster_visibility then plt_raw_kernel /
     plt_pca_kernel (same hits; offsets rounded to float32: T within 2e-6), for every
     representation kind, and the ray-cast visibility gives the same picture."""
-    from luxel.rendering import _plt, bricks_for
+    from luxel.rendering import _plt, renderer_for
     from luxel.rendering._raster import raster_visibility
     from luxel.rendering._phong_kernels import band_order
 
@@ -81,7 +81,7 @@ def test_fused_splat_and_lookup_equal_the_two_passes(threads):
         d2 = np.empty((70, 90))
         ref = np.empty((70, 90, 3), np.float32)
         with luxel.config.threads(threads):
-            raster_visibility(bricks_for(f), cam.raster(), h2, d2, threads)
+            raster_visibility(renderer_for(f).bricks, cam.raster(), h2, d2, threads)
             bands = band_order(70, threads)
             if src.kind == KIND_PCA:
                 _plt.plt_pca_kernel(cam.raster(), h2, d2, f.positions, cols, bg, src.planes,

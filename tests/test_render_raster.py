@@ -199,7 +199,7 @@ def test_eye_inside_matches_brute_force():
 def test_fused_phong_equals_the_two_passes(threads, shading):
     # render() splats and shades each band in one kernel (splat_phong): bit for bit the
     # image of raster_visibility then phong_kernel.
-    from luxel.rendering import Phong, _phong_kernels, accel_for, bricks_for
+    from luxel.rendering import Phong, _phong_kernels, renderer_for
     from luxel.rendering._raster import raster_visibility
     from luxel.rendering.colors import resolve_colors
 
@@ -214,8 +214,8 @@ def test_fused_phong_equals_the_two_passes(threads, shading):
     params = np.array([ph.ambient, ph.diffuse, ph.specular, ph.shininess])
     cols = resolve_colors(f, None, "viridis", None)
     with luxel.config.threads(threads):
-        raster_visibility(bricks_for(f), cam.raster(), h2, d2, threads)
-        _phong_kernels.phong_kernel(accel_for(f), cam.raster(), h2, d2, cols,
+        raster_visibility(renderer_for(f).bricks, cam.raster(), h2, d2, threads)
+        _phong_kernels.phong_kernel(renderer_for(f).accel, cam.raster(), h2, d2, cols,
                               np.array([0.1, 0.2, 0.3]),
                               {"phong": _phong_kernels.SHADE_PHONG,
                                "phong-shadows": _phong_kernels.SHADE_PHONG_SHADOWS}[shading],

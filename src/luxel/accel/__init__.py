@@ -72,3 +72,8 @@ def build(scene: Frame | Scene | npt.ArrayLike, radii: float | npt.ArrayLike = 1
     from ._bvh import build_bvh
 
     return BVHAccel(centers, r, *build_bvh(centers, r))
+
+
+from .._lazy import lazy_submodules as _lazy_submodules  # noqa: E402
+
+__getattr__ = _lazy_submodules(globals())

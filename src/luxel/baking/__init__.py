@@ -414,3 +414,8 @@ def bake(scene: Scene | Frame, model: Model, resolution: int = 16, samples: int 
 from ._driver import CHUNK_SIZE, bake_to_store, prepare_store  # noqa: E402  (needs bake_chunk)
 
 __all__ += ["bake_to_store", "prepare_store", "CHUNK_SIZE", "gather_chunk_textures", "Recipe"]
+
+
+from .._lazy import lazy_submodules as _lazy_submodules  # noqa: E402
+
+__getattr__ = _lazy_submodules(globals())

@@ -1,31 +1,23 @@
 """``luxel render FILE|STORE``: images, image sequences, movies and frame-rate benchmarks.
 
-The command only wires options to the public API: :func:`luxel.rendering.render` for the
-images, :mod:`luxel.rendering.camera_path` for keyframed cameras and
-:mod:`luxel.rendering.series` for prefetching, movies and camera checks. Every check that can
-fail (options, frames, textures, cameras) runs before the first file is written.
+The command parses options and words errors; the work is the library's:
+:func:`luxel.rendering.sequence.shots` pairs frames with cameras (fixed, ``--orbit``,
+``--camera-path``), :func:`~luxel.rendering.sequence.render_sequence` renders and writes
+them, :func:`~luxel.rendering.sequence.bench_orbit` times ``--bench``. The shadings and the
+options each takes come from the one table :data:`luxel.rendering.SHADINGS`. Every check
+that can fail (options, frames, textures, cameras) runs before the first file is written.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
-import logging
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 from ._util import (UsageError, floats, frame_range, interrupted, is_store, model_from_args,
                     model_options, progress, read_options, size)
-
-log = logging.getLogger("luxel")
-
-SHADINGS = ("phong", "phong-shadows", "plt", "reference-ao", "reference-di")
-REFERENCE = ("reference-ao", "reference-di")
-#: Images of an orbit when --orbit is given without N around a single frame (the paper's).
-ORBIT_DEFAULT = 100
 
 
 def add_parser(sub, common: argparse.ArgumentParser) -> None:
@@ -39,9 +31,11 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="INPUT", help="particle file, or a luxel store (.zarr)")
     read_options(p)
     g = p.add_argument_group("shading")
-    g.add_argument("--shading", default="phong-shadows", choices=SHADINGS,
-                   help="phong, phong-shadows (default), plt (a store's textures), "
-                        "reference-ao / reference-di (per-pixel Monte Carlo, slow)")
+    from ..rendering import SHADINGS
+
+    g.add_argument("--shading", default="phong-shadows", choices=list(SHADINGS),
+                   help="; ".join(f"{n}: {s.summary}" for n, s in SHADINGS.items())
+                   + " (default phong-shadows)")
     g.add_argument("--plt", default=None, metavar="REP",
                    help="plt: raw (default), cull, vq, pca (the store's only one of that kind) "
                         "or a representation name such as vq4, pca8")
@@ -97,51 +91,56 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
                         "the reference shadings, which sample within the pixel themselves)")
 
 
-@dataclass(frozen=True)
-class _Shot:
-    """One image of the output: its position, the data frame shown, the camera."""
-
-    index: int
-    frame: int
-    camera: object
-    name: int  # the number that fills the %d of output patterns
-
-
 # --------------------------------------------------------------------------- checks
 
-def _shading_options(args: argparse.Namespace, store) -> dict:
-    """Validate shading-specific options; keyword arguments for ``render``."""
-    sh = args.shading
-    if sh == "plt" and store is None:
-        raise UsageError(f"--shading plt needs a store with baked textures, and {args.file} is "
-                         f"a particle file (make one: luxel bake {args.file} -o OUT.zarr)")
-    if args.plt is not None and sh != "plt":
-        raise UsageError("--plt applies to --shading plt")
-    ref_only = {"--samples": args.samples, "--seed": args.seed, "--time-budget": args.time_budget,
-                "--bounces": args.bounces, "--albedo": args.albedo, "--sky": args.sky,
-                "--sun": args.sun, "--max-distance": args.max_distance}
-    if sh not in REFERENCE:
-        given = [k for k, v in ref_only.items() if v is not None]
-        if given:
-            raise UsageError(f"{', '.join(given)} apply to --shading reference-ao/reference-di")
-        if args.light and sh == "plt":
-            raise UsageError("--light applies to the phong shadings")
+#: Options of the Monte Carlo (reference-like) shadings, and of each kind of their model.
+_SAMPLED = ("samples", "seed", "time_budget")
+_MODEL = {"ao": ("max_distance",), "di": ("bounces", "albedo", "sky", "sun")}
+
+
+def _flag(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
+
+
+def _shading_options(args: argparse.Namespace, sh, store) -> dict:
+    """Validate the options that depend on the shading ``sh`` (a Shading of the table);
+    keyword arguments for the renderer."""
+    if sh.textures and store is None:
+        raise UsageError(f"--shading {sh.name} needs a store with baked textures, and "
+                         f"{args.file} is a particle file (make one: luxel bake {args.file} "
+                         "-o OUT.zarr)")
+    if args.plt is not None and not sh.textures:
+        raise UsageError(f"--plt applies to --shading {'/'.join(_names(lambda s: s.textures))}")
+    if args.light and not sh.lit:
+        raise UsageError(f"--light applies to --shading {'/'.join(_names(lambda s: s.lit))}")
+    sampled_given = [d for d in _SAMPLED + _MODEL["ao"] + _MODEL["di"]
+                     if getattr(args, d) is not None]
+    if not sh.sampled:
+        if sampled_given:
+            raise UsageError(f"{', '.join(map(_flag, sampled_given))} apply to --shading "
+                             f"{'/'.join(_names(lambda s: s.sampled))}")
         return {}
-    if sh == "reference-ao":
-        given = [k for k in ("--bounces", "--albedo", "--sky") if ref_only[k] is not None]
-        if given:
-            raise UsageError(f"{', '.join(given)} apply to --shading reference-di")
-    if args.light:
-        raise UsageError("--light applies to the phong shadings")
+    kind = sh.model[0]().name  # "ao" or "di": which model options apply
+    # --sun and --max-distance on the other model: model_from_args says so.
+    wrong = [d for d in ("bounces", "albedo", "sky") if getattr(args, d) is not None]
+    if kind == "ao" and wrong:
+        fits = _names(lambda s: s.sampled and s.model[0]().name != kind)
+        raise UsageError(f"{', '.join(map(_flag, wrong))} apply to --shading {'/'.join(fits)}")
     if args.samples is not None and args.samples < 1:
         raise UsageError(f"--samples must be >= 1, got {args.samples}")
     if args.time_budget is not None and not args.time_budget > 0:
         raise UsageError(f"--time-budget must be positive, got {args.time_budget}")
-    kw = {"model": model_from_args("ao" if sh == "reference-ao" else "di", args),
-          "samples": args.samples, "seed": 0 if args.seed is None else args.seed}
+    kw = {"model": model_from_args(kind, args), "samples": args.samples,
+          "seed": 0 if args.seed is None else args.seed}
     if args.time_budget is not None:
         kw["time_budget"] = args.time_budget
     return kw
+
+
+def _names(pred) -> list[str]:
+    from ..rendering import SHADINGS
+
+    return [n for n, s in SHADINGS.items() if pred(s)]
 
 
 def _base_camera(args: argparse.Namespace, frame, wh: tuple[int, int]):
@@ -164,81 +163,21 @@ def _base_camera(args: argparse.Namespace, frame, wh: tuple[int, int]):
     return Camera(eye, target, up, args.fov, w, h)
 
 
-def _shots(args: argparse.Namespace, frames: list[int], base) -> list[_Shot]:
-    """Pair data frames with cameras: fixed, orbit or keyframed path (docs/render.md)."""
-    from ..rendering.camera_path import load_camera_path
-
-    m = len(frames)
-    if args.camera_path is not None:
-        path = load_camera_path(args.camera_path, fps=args.fps, target=base.target, up=base.up,
-                                fov=base.fov_y)
-        n = path.n_frames if m == 1 else m
-        cams = path.cameras(range(n), base.width, base.height)
-    elif args.orbit is not None:
-        if args.orbit < 0:
-            raise UsageError(f"--orbit N needs N >= 1, got {args.orbit}")
-        if m == 1:
-            n = args.orbit or ORBIT_DEFAULT
-            cams = base.orbit(n)
-        else:
-            per = args.orbit or m  # images per full turn
-            cams = base.orbit(m, degrees=360.0 * m / per)
-            n = m
-    else:
-        n, cams = m, [base] * m
-    if m == 1:
-        return [_Shot(i, frames[0], c, i) for i, c in enumerate(cams)]
-    return [_Shot(i, k, c, k) for i, (k, c) in enumerate(zip(frames, cams))]
-
-
-def _check_cameras(shots: list[_Shot], frame, source: str) -> None:
-    """Refuse a camera inside a particle (any camera, against the first frame) or one that
-    sees nothing (the first image), before anything is rendered."""
-    from ..errors import RenderError
-    from ..rendering.series import eye_inside, particles_in_view
-
-    seen = set()
-    for s in shots:
-        if s.camera in seen:
-            continue
-        seen.add(s.camera)
-        i = eye_inside(frame, s.camera)
-        if i >= 0:
-            what = f", image {s.index}" if len(shots) > 1 else ""
-            raise RenderError(f"{source}, frame {shots[0].frame}{what}: the camera eye "
-                              f"{_fmt(s.camera.eye)} is inside particle {i}")
-    c = shots[0].camera
-    if particles_in_view(frame, c) == 0:
-        raise RenderError(f"{source}, frame {shots[0].frame}: the camera sees no particle (eye "
-                          f"{_fmt(c.eye)}, looking at {_fmt(c.target)}, fov {c.fov_y:g})")
-
-
-def _fmt(v) -> str:
-    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
-
-
-def _outputs(args: argparse.Namespace, shots: list[_Shot]) -> tuple[list, list]:
+def _outputs(args: argparse.Namespace, shots) -> tuple[list, list]:
     """PNG and npy paths per shot (None where not written)."""
+    from ..errors import RenderError
+    from ..rendering.sequence import expand_pattern
+
     n = len(shots)
     names = [s.name for s in shots]
 
     def expand(pattern: str | None, default: str | None, flag: str) -> list:
         if pattern is None and default is None:
             return [None] * n
-        out = pattern or default
-        if n == 1:
-            return [Path(out)]
-        if "%" not in out:
-            stem = Path(out)
-            out = str(stem.with_name(stem.stem + "_%04d" + stem.suffix))
         try:
-            paths = [Path(out % k) for k in names]
-        except (TypeError, ValueError):
-            raise UsageError(f"{flag} {out!r}: the pattern needs one integer field like %04d") \
-                from None
-        if len(set(paths)) != n:
-            raise UsageError(f"{flag} {out!r} gives the same file name to several images")
-        return paths
+            return expand_pattern(pattern or default, names)
+        except RenderError as exc:
+            raise UsageError(f"{flag} {exc}") from None
 
     stem = Path(args.file.rstrip("/")).stem
     default_png = None if (args.movie and not args.output) else \
@@ -249,18 +188,16 @@ def _outputs(args: argparse.Namespace, shots: list[_Shot]) -> tuple[list, list]:
 # --------------------------------------------------------------------------- run
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from ..config import get_threads
-    from ..errors import CameraError, RenderError
-    from ..rendering import Phong, resolve_rep, write_npy, write_png
-    from ..rendering import render as render_image
-    from ..rendering.image import to_srgb8
-    from ..rendering.series import MovieWriter, prefetch
+    from ..rendering import Phong, resolve_rep
+    from ..rendering.camera_path import load_camera_path
+    from ..rendering.sequence import bench_orbit, check_shots, render_sequence, shots
+    from ..rendering.shadings import shading as shading_of
 
     wh = size(args.size)
     if args.orbit is not None and args.camera_path is not None:
         raise UsageError("give --orbit or --camera-path, not both")
+    if args.orbit is not None and args.orbit < 0:
+        raise UsageError(f"--orbit N needs N >= 1, got {args.orbit}")
     if args.bench and (args.orbit is None or args.output or args.npy or args.movie):
         raise UsageError("--bench needs --orbit N and writes no images (no -o/--npy/--movie)")
     if args.color is not None and args.color_by is not None:
@@ -274,6 +211,7 @@ def run(args: argparse.Namespace) -> int:
     fps = 30.0 if args.fps is None else args.fps
     if not fps > 0:
         raise UsageError(f"--fps must be positive, got {args.fps}")
+    sh = shading_of(args.shading)
 
     store = None
     if is_store(args.file):
@@ -282,124 +220,85 @@ def run(args: argparse.Namespace) -> int:
         if args.format or args.radius is not None:
             raise UsageError("--format and --radius apply to particle files, not stores")
         store = open_store(args.file)
-        scene = store.scene
-        source = str(store.path)
+        data, scene, source = store, store.scene, str(store.path)
     else:
         from ..io import read
 
         scene = read(args.file, format=args.format, radius=args.radius)
-        source = args.file
+        data, source = scene, args.file
     frames = frame_range(args.frames, len(scene), source)
     if not frames:
         raise UsageError(f"--frames {args.frames} selects no frame ({source} has {len(scene)})")
     if args.bench and len(frames) > 1:
         raise UsageError("--bench renders an orbit around one frame; give --frames K")
-    kw = _shading_options(args, store)
+    kw = _shading_options(args, sh, store)
     reps: dict[int, str] = {}
-    if args.shading == "plt":
+    if sh.textures:
         for k in dict.fromkeys(frames):
             reps[k] = resolve_rep(store, k, args.plt or "raw")
+        # One name for every frame, or the kind ("vq") that each frame resolves itself.
+        kw["plts"] = next(iter(reps.values())) if len(set(reps.values())) == 1 \
+            else (args.plt or "raw")
     colors = floats(args.color, 3, "--color") if args.color else args.color_by
     vrange = floats(args.vrange, 2, "--range") if args.vrange else None
     kw.update(colors=colors, cmap=args.cmap, color_range=vrange,
               background=floats(args.background, 3, "--background"),
-              supersample=args.aa or (1 if args.bench or args.shading in REFERENCE else 2))
+              supersample=args.aa or (1 if args.bench or sh.sampled else 2))
     if args.visibility is not None:
         kw["visibility"] = args.visibility
-    if args.shading.startswith("phong"):
+    if sh.lit:
         kw["phong"] = Phong(light=floats(args.light, 3, "--light")) if args.light else Phong()
 
     first = scene[frames[0]]
     base = _base_camera(args, first, wh)
-    shots = _shots(args, frames, base)
-    _check_cameras(shots, first, source)
-    pngs, npys = ([], []) if args.bench else _outputs(args, shots)
-
-    render_mod = importlib.import_module("luxel.rendering")  # the attribute luxel.render is the function
-
-    def load(k: int):
-        """Everything an image of frame k needs, prepared in the prefetch thread."""
-        from ..accel import build
-
-        f = first if k == frames[0] else scene[k]
-        plts = None
-        if args.shading == "plt":
-            plts = render_mod.load_plts(store, frame=k, rep=reps[k])
-        raster = kw.get("visibility", _default("visibility")) == "raster"
-        if raster and hasattr(render_mod, "bricks_for"):
-            render_mod.bricks_for(f)  # the splatting bricks, cached per frame by the renderer
-        # PLT shading after splatting traces no ray: it needs no acceleration structure.
-        acc = None if args.shading == "plt" and raster else build(f)
-        return f, acc, plts
-
-    def shade(s: _Shot, data, out, bar=None):
-        f, acc, plts = data
-        extra = dict(kw)
-        if plts is not None:
-            extra["plts"] = plts
-        if bar is not None:
-            extra["progress"] = bar
-        try:
-            return render_image(f, s.camera, args.shading, accel=acc, out=out,
-                                return_hits=True, **extra)
-        except (RenderError, CameraError) as exc:
-            what = f", image {s.index}" if len(shots) > 1 and s.name != s.frame else ""
-            raise RenderError(f"{source}, frame {s.frame}{what}: {exc}") from None
+    path = None
+    if args.camera_path is not None:
+        path = load_camera_path(args.camera_path, fps=args.fps, target=base.target, up=base.up,
+                                fov=base.fov_y)
+    seq = shots(frames, base, orbit=args.orbit, camera_path=path)
+    check_shots(seq, first, source)
 
     if args.bench:
-        return _bench(args, shots, load(shots[0].frame), shade, source, reps, wh, kw)
+        from .. import __version__
 
-    buf = np.empty((wh[1], wh[0], 3), np.float32)
+        res = bench_orbit(data, seq, args.shading, **kw)
+        print(json.dumps({
+            "fps": res["fps"], "frames": res["frames"], "seconds": res["seconds"],
+            "shading": args.shading, "plt": reps.get(seq[0].frame),
+            "particles": res["particles"], "size": f"{wh[0]}x{wh[1]}",
+            "aa": kw["supersample"], "threads": res["threads"],
+            "visibility": kw.get("visibility", "raster"), "input": source,
+            "frame": seq[0].frame, "samples": kw.get("samples"), "luxel": __version__}))
+        return 0
+
+    pngs, npys = _outputs(args, seq)
     done: list[Path] = []
-    movie = MovieWriter(args.movie, fps=fps, crf=args.crf) if args.movie else None
     t0 = time.perf_counter()
     try:
-        with (movie if movie is not None else _Null()), \
-                progress(len(shots), "render", args.quiet) as bar:
-            samples_bar = _SampleBar(args.quiet) if len(shots) == 1 and \
-                args.shading in REFERENCE else None
-            for s, (shot_frame, data) in zip(shots, prefetch((s.frame for s in shots), load,
-                                                              threads=get_threads())):
-                img, hits = shade(s, data, buf, samples_bar)
-                if not (hits >= 0).any():
-                    if s.index == 0:  # nothing written yet: refuse rather than write blanks
-                        raise RenderError(f"{source}, frame {s.frame}: the camera sees no "
-                                          f"particle (eye {_fmt(s.camera.eye)})")
-                    log.warning("%s, frame %d, image %d: no particle in view", source, s.frame,
-                                s.index)
-                if pngs[s.index] is not None:
-                    done.append(write_png(pngs[s.index], img, exposure=args.exposure))
-                if npys[s.index] is not None:
-                    done.append(write_npy(npys[s.index], img))
-                if movie is not None:
-                    movie.write(to_srgb8(img, args.exposure))
-                bar.update(1)
+        with progress(len(seq), "render", args.quiet) as bar:
+            samples_bar = _SampleBar(args.quiet) if len(seq) == 1 and sh.sampled else None
+            render_sequence(data, seq, args.shading, pngs=pngs, npys=npys, movie=args.movie,
+                            fps=fps, crf=args.crf, exposure=args.exposure, source=source,
+                            progress=bar.update, samples_progress=samples_bar, written=done,
+                            **kw)
             if samples_bar is not None:
                 samples_bar.close()
     except (KeyboardInterrupt, SystemError) as exc:
         if not interrupted(exc):
             raise
         kept = f"; the {len(done)} file(s) written are kept" if done else ""
-        mv = f"; {args.movie} was not written" if movie is not None else ""
+        mv = f"; {args.movie} was not written" if args.movie else ""
         print(f"luxel render: interrupted{kept}{mv}", file=sys.stderr)
         raise
     dt = time.perf_counter() - t0
     if not args.quiet:
         outs = [p for p in pngs if p is not None] or [p for p in npys if p is not None]
         where = [] if not outs else [str(outs[0]) if len(outs) == 1 else f"{outs[0]} .. {outs[-1]}"]
-        if movie is not None:
-            where.append(f"{args.movie} ({len(shots) / fps:.2f} s at {fps:g} fps)")
-        print(f"wrote {', '.join(where)} ({len(shots)} image(s), {wh[0]}x{wh[1]}, "
+        if args.movie:
+            where.append(f"{args.movie} ({len(seq) / fps:.2f} s at {fps:g} fps)")
+        print(f"wrote {', '.join(where)} ({len(seq)} image(s), {wh[0]}x{wh[1]}, "
               f"{args.shading}, {dt:.2f} s)")
     return 0
-
-
-class _Null:
-    def __enter__(self):
-        return None
-
-    def __exit__(self, *exc):
-        return None
 
 
 class _SampleBar:
@@ -418,36 +317,3 @@ class _SampleBar:
     def close(self) -> None:
         if self._bar is not None:
             self._bar.close()
-
-
-def _bench(args, shots, data, shade, source, reps, wh, kw) -> int:
-    """N images of the orbit after one warm-up image (kernels compiled, caches warm), into
-    one reused buffer with one acceleration structure; prints one JSON line."""
-    import numpy as np
-
-    from .. import __version__
-    from ..config import get_threads
-
-    buf = np.empty((wh[1], wh[0], 3), np.float32)
-    shade(shots[0], data, buf)  # warm-up, not timed
-    t0 = time.perf_counter()
-    for s in shots:
-        shade(s, data, buf)
-    dt = time.perf_counter() - t0
-    f = data[0]
-    print(json.dumps({
-        "fps": round(len(shots) / dt, 3), "frames": len(shots), "seconds": round(dt, 6),
-        "shading": args.shading, "plt": reps.get(shots[0].frame), "particles": len(f),
-        "size": f"{wh[0]}x{wh[1]}", "aa": kw["supersample"], "threads": get_threads(),
-        "visibility": kw.get("visibility", _default("visibility")), "input": source, "frame": shots[0].frame,
-        "samples": kw.get("samples"), "luxel": __version__}))
-    return 0
-
-
-def _default(param: str):
-    """The renderer's default for keyword ``param`` (None if it has no such parameter)."""
-    import inspect
-
-    render_fn = importlib.import_module("luxel.rendering").render
-    p = inspect.signature(render_fn).parameters.get(param)
-    return None if p is None or p.default is inspect.Parameter.empty else p.default

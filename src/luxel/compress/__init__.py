@@ -28,3 +28,8 @@ from .quantization import VQ, vq
 
 __all__ = ["CompressError", "Culled", "Metrics", "PCA", "VQ", "compress_store", "cull",
            "load_rep", "pca", "rep_name", "vq"]
+
+
+from .._lazy import lazy_submodules as _lazy_submodules  # noqa: E402
+
+__getattr__ = _lazy_submodules(globals())

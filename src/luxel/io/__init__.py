@@ -19,3 +19,8 @@ from ._registry import Format, detect, formats, read, register
 from . import npz, gsd, hdf5, lammps_dump, xyz, lammps_data, table  # noqa: E402,F401  isort: skip
 
 __all__ = ["Format", "detect", "formats", "read", "register"]
+
+
+from .._lazy import lazy_submodules as _lazy_submodules  # noqa: E402
+
+__getattr__ = _lazy_submodules(globals())

@@ -27,21 +27,6 @@ DEFAULT_SAMPLES = 64
 #: Most samples per pixel (the Sobol' table is built for the whole count).
 MAX_SAMPLES = 1 << 16
 
-REFERENCE_SHADINGS = {"reference-ao": AmbientOcclusion, "reference-di": DiffuseInterreflection}
-
-
-def reference_model(shading: str, model: object) -> AmbientOcclusion | DiffuseInterreflection:
-    """The model of a reference shading: ``model`` if given (its type must fit), else the
-    default of the shading's model class."""
-    cls = REFERENCE_SHADINGS[shading]
-    if model is None:
-        return cls()
-    if not isinstance(model, cls):
-        raise RenderError(f"shading {shading!r} needs a {cls.__name__} model, got "
-                          f"{type(model).__name__}")
-    return model
-
-
 def reference_T(acc, raster: np.ndarray, hits: np.ndarray, depth: np.ndarray, bands: np.ndarray,
                 band: int, model: AmbientOcclusion | DiffuseInterreflection,
                 samples: int | None = None, seed: int = 0, time_budget: float | None = None,

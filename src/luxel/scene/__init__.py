@@ -10,3 +10,8 @@ from . import examples
 from ._scene import Frame, Scene
 
 __all__ = ["Frame", "Scene", "examples"]
+
+
+from .._lazy import lazy_submodules as _lazy_submodules  # noqa: E402
+
+__getattr__ = _lazy_submodules(globals())

@@ -23,3 +23,8 @@ from ._schema import PLT_DTYPES, STORE_VERSION, StoreError
 from ._store import Store, create, open
 
 __all__ = ["BakeWriter", "PLT_DTYPES", "STORE_VERSION", "Store", "StoreError", "create", "open"]
+
+
+from .._lazy import lazy_submodules as _lazy_submodules  # noqa: E402
+
+__getattr__ = _lazy_submodules(globals())

@@ -28,3 +28,8 @@ def show(data: Any, height: int = 600, **options: Any):
     from .widget import show as _show
 
     return _show(data, height=height, **options)
+
+
+from .._lazy import lazy_submodules as _lazy_submodules  # noqa: E402
+
+__getattr__ = _lazy_submodules(globals())

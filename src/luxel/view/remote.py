@@ -37,7 +37,6 @@ from .data import Source, ViewError
 if TYPE_CHECKING:
     from ..rendering import Camera
 
-MODES = ("plt", "phong", "phong-shadows")
 MAX_EDGE = 4096
 
 
@@ -78,56 +77,53 @@ def camera_from_request(req: dict) -> "Camera":
         raise ViewError(str(exc), 400) from None
 
 
+def modes() -> tuple[str, ...]:
+    """The shadings a request may ask for: every interactive one of the renderer's table."""
+    from ..rendering import SHADINGS
+
+    return tuple(name for name, sh in SHADINGS.items() if sh.interactive)
+
+
 class RemoteRenderer:
-    """Renders viewer requests for one :class:`Source` (shared by all connections)."""
+    """Renders viewer requests for one :class:`Source` (shared by all connections).
+
+    One :class:`luxel.rendering.Renderer` per frame shown (the last two kept) owns that
+    frame's acceleration structure, bricks, colours and textures; this class keeps only the
+    output buffers of the last image size.
+    """
+
+    #: Frames whose Renderers are kept (the current one and the one being switched to).
+    KEEP = 2
 
     def __init__(self, source: Source) -> None:
         self.source = source
         self._lock = threading.Lock()
-        self._colors: dict[tuple, np.ndarray] = {}
-        self._plts: dict[tuple, Any] = {}
+        self._renderers: dict[int, Any] = {}
+        self._checked: set[tuple[int, str]] = set()  # (frame, rep) the source offers
         self._buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
-    def _colors_for(self, k: int, by: str, cmap: str, rng) -> np.ndarray:
-        from ..rendering.colors import resolve_colors
+    def renderer(self, k: int):
+        """The Renderer of frame ``k`` (made on first use; the :attr:`KEEP` latest kept)."""
+        from ..rendering import Renderer
 
-        key = (k, by, cmap, None if rng is None else tuple(rng))
-        c = self._colors.get(key)
-        if c is None:
-            f = self.source.frame(k)
-            colors = None if by in ("", "auto") else (
-                np.asarray(self._default(), np.float64) if by == "none" else by)
-            try:
-                c = resolve_colors(f, colors, cmap, rng)
-            except LuxelError as exc:
-                raise ViewError(str(exc), 400) from None
-            if len(self._colors) > 8:
-                self._colors.clear()
-            self._colors[key] = c
-        return c
+        r = self._renderers.pop(k, None)
+        if r is None:
+            data = self.source.store if self.source.store is not None else self.source.frame(k)
+            r = Renderer(data, k if self.source.store is not None else 0)
+            self._checked = {c for c in self._checked if c[0] != k}
+        self._renderers[k] = r  # most recent last
+        while len(self._renderers) > self.KEEP:
+            self._renderers.pop(next(iter(self._renderers)))
+        return r
 
-    @staticmethod
-    def _default() -> np.ndarray:
-        from ..rendering.colors import DEFAULT_SRGB, srgb_to_linear
+    def _colors_spec(self, by: str):
+        if by in ("", "auto"):
+            return None
+        if by == "none":
+            from ..rendering.colors import DEFAULT_SRGB, srgb_to_linear
 
-        return srgb_to_linear(DEFAULT_SRGB)
-
-    def _plts_for(self, k: int, rep: str):
-        """The PLTSource of frame ``k`` in representation ``rep`` (two kept)."""
-        key = (k, rep)
-        obj = self._plts.get(key)
-        if obj is None:
-            from ..rendering import load_plts
-
-            if rep not in self.source.reps(k):
-                raise ViewError(f"frame {k} has no texture representation {rep!r}", 400)
-            # A PLTSource keeps uint8 codes / codebooks / PCA planes and the bake's
-            # parametrization, so the CPU image matches what the shader draws.
-            obj = load_plts(self.source.store, k, rep)
-            if len(self._plts) >= 2:
-                self._plts.clear()
-            self._plts[key] = obj
-        return obj
+            return tuple(float(c) for c in srgb_to_linear(DEFAULT_SRGB))
+        return by
 
     def render(self, req: dict) -> tuple[dict, bytes]:
         """(header, image bytes) for one request; errors become ``header["error"]``."""
@@ -143,8 +139,6 @@ class RemoteRenderer:
             return header, b""
 
     def _render(self, req: dict) -> dict:
-        from ..rendering import render
-        from ..rendering import accel_for
         from ._encode import srgb8
 
         if not isinstance(req, dict):
@@ -154,8 +148,9 @@ class RemoteRenderer:
             raise ViewError(f"'frame' must be an integer, got {k!r}", 400)
         self.source.check_frame(k)
         mode = req.get("mode", "phong")
-        if mode not in MODES:
-            raise ViewError(f"unknown mode {mode!r}; choose from {', '.join(MODES)}", 400)
+        allowed = modes()
+        if mode not in allowed:
+            raise ViewError(f"unknown mode {mode!r}; choose from {', '.join(allowed)}", 400)
         cam = camera_from_request(req)
         by = str(req.get("color_by", "auto"))
         cmap = str(req.get("cmap", "viridis"))
@@ -169,22 +164,29 @@ class RemoteRenderer:
         if fmt not in ("jpeg", "png"):
             raise ViewError(f"'format' must be 'jpeg' or 'png', got {fmt!r}", 400)
         quality = _int(req, "quality", 85, 10, 100)
-        f = self.source.frame(k)
-        cols = self._colors_for(k, by, cmap, rng)
-        kw: dict[str, Any] = {}
-        if mode == "plt":
-            kw["plts"] = self._plts_for(k, str(req.get("rep", "raw")))
         t0 = time.perf_counter()
         with self._lock:  # one render at a time: the kernels already use every core
+            r = self.renderer(k)
+            try:
+                cols = r.colors(self._colors_spec(by), cmap, rng)
+            except LuxelError as exc:
+                raise ViewError(str(exc), 400) from None
+            kw: dict[str, Any] = {}
+            from ..rendering.shadings import shading
+
+            if shading(mode).textures:
+                rep = str(req.get("rep", "raw"))
+                if (k, rep) not in self._checked:  # source.reps reads the store's metadata
+                    if self.source.store is None or rep not in self.source.reps(k):
+                        raise ViewError(f"frame {k} has no texture representation {rep!r}", 400)
+                    self._checked.add((k, rep))
+                kw["plts"] = rep
             key = (cam.height, cam.width)
             if key not in self._buffers:
                 self._buffers = {key: (np.empty((cam.height, cam.width, 3), np.float32),
                                        np.empty((cam.height, cam.width, 3), np.uint8))}
             buf, rgb = self._buffers[key]
-            try:
-                render(f, cam, mode, colors=cols, accel=accel_for(f), out=buf, **kw)
-            except TypeError as exc:  # a renderer without the plt mode's keywords
-                raise ViewError(f"the server's renderer cannot draw {mode!r}: {exc}", 400) from None
+            r.render(cam, mode, colors=cols, out=buf, **kw)
             t1 = time.perf_counter()
             srgb8(buf, rgb)
             data = encode(rgb, fmt, quality)
