@@ -11,7 +11,9 @@ around the fitted view at 1024x1024 (the paper's protocol), frames per second = 
 total wall time after one warm-up frame, output buffer reused, all threads. The columns
 take turns, ``--block`` frames each (10), so that the drift of a shared machine (+-20%
 over a minute here) falls on all of them alike rather than on whichever ran during a slow
-spell. Columns, all measured in one run: phong-shadows, plt raw, plt vq, plt pca (8 bases), each with the
+spell. Every column is the documented call ``luxel.render(store, camera, shading,
+plts=REP)`` on the opened store (since 0.3; before, the benchmark rendered from textures it
+had prepared itself). Columns, all measured in one run: phong-shadows, plt raw, plt vq, plt pca (8 bases), each with the
 default (splatting) visibility, and phong-shadows with ray-cast visibility (the renderer of
 the foundation issue). The ratio column is plt raw / phong-shadows of the same run.
 
@@ -95,26 +97,23 @@ def interleaved_fps(source, cams, columns: dict, block: int) -> dict:
 
 
 def speed(root: Path, sizes: list[str], frames: int, size: int, block: int = 10) -> None:
-    from luxel.rendering import load_plts
-    from luxel.rendering import accel_for
-
     print(f"# bench_table3 — {time.strftime('%Y-%m-%d')} — commit {commit()}")
     print(f"# machine: {machine()}")
     print(f"# {frames}-frame orbit, {size}x{size}, fitted camera, {luxel.config.get_threads()} "
-          f"threads; columns interleaved in blocks of {block} frames")
+          f"threads; columns interleaved in blocks of {block} frames; each column is the "
+          "documented call luxel.render(luxel.open(store), camera, shading, plts=REP)")
     rows = []
     for key in sizes:
         st = luxel.open(_store_path(root, key))
         f = st.scene[0]
         cams = luxel.Camera.fit(f, width=size, height=size).orbit(frames)
-        accel_for(f)
         columns = {"phong-shadows (ray cast)": ("phong-shadows", {"visibility": "raycast"}),
                    "phong-shadows": ("phong-shadows", {})}
         for rep in ("raw", "vq16", "pca8"):
             if rep == "raw" or rep in st.reps(0):
-                columns[f"plt {rep}"] = ("plt", {"plts": load_plts(st, 0, rep)})
+                columns[f"plt {rep}"] = ("plt", {"plts": rep})
         fps = dict.fromkeys(("plt vq16", "plt pca8"), float("nan"))
-        fps.update(interleaved_fps(f, cams, columns, block))
+        fps.update(interleaved_fps(st, cams, columns, block))
         print(f"  {key}M done: {fps}", file=sys.stderr)
         raw = fps["plt raw"]
         rows.append([f"cracked_block{SIZES[key]}", len(f),

@@ -26,6 +26,7 @@ from ..accel import closest_hit
 from ..config import njit, pjit
 from ._phong import phong
 from ._raster import _raster_band
+from ._rays import primary_dir, visible_point
 
 SHADE_PHONG = 0
 SHADE_PHONG_SHADOWS = 1
@@ -36,16 +37,6 @@ def band_order(height: int, threads: int, band: int = 4) -> np.ndarray:
     prange gives every thread every ``threads``-th band."""
     nb = (height + band - 1) // band
     return np.concatenate([np.arange(t, nb, threads) for t in range(threads)]).astype(np.int64)
-
-
-@njit
-def primary_dir(raster, u, v):
-    """Unit direction of the camera ray through normalised image coordinates (u, v) in [-1, 1]."""
-    dx = raster[3] + raster[6] * u + raster[9] * v
-    dy = raster[4] + raster[7] * u + raster[10] * v
-    dz = raster[5] + raster[8] * u + raster[11] * v
-    inv = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
-    return dx * inv, dy * inv, dz * inv
 
 
 @pjit
@@ -70,14 +61,12 @@ def _phong_rows(acc, raster, hits, depth, colors, background, shading, params, l
                 image):
     """Shade rows r0..r1-1 of (hits, depth) with Phong (+ shadow rays) into ``image``."""
     h, w = hits.shape
-    ex, ey, ez = raster[0], raster[1], raster[2]
     shadows = shading == SHADE_PHONG_SHADOWS
     ka, kd, ks, sh = params[0], params[1], params[2], params[3]
     lx, ly, lz = light[0], light[1], light[2]
     centers = acc.centers
     radii = acc.radii
     for row in range(r0, r1):
-        v = 1.0 - 2.0 * (row + 0.5) / h
         for col in range(w):
             i = hits[row, col]
             if i < 0:
@@ -85,11 +74,7 @@ def _phong_rows(acc, raster, hits, depth, colors, background, shading, params, l
                 image[row, col, 1] = background[1]
                 image[row, col, 2] = background[2]
                 continue
-            dx, dy, dz = primary_dir(raster, 2.0 * (col + 0.5) / w - 1.0, v)
-            t = depth[row, col]
-            px = ex + t * dx
-            py = ey + t * dy
-            pz = ez + t * dz
+            px, py, pz, dx, dy, dz = visible_point(raster, row, col, h, w, depth[row, col])
             rinv = 1.0 / np.float64(radii[i])
             nx = (px - centers[i, 0]) * rinv
             ny = (py - centers[i, 1]) * rinv
