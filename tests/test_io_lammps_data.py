@@ -61,11 +61,15 @@ def test_full_style(tmp_path):
     np.testing.assert_allclose(f.box, [[0, 0, -5], [10, 10, 5]])
 
 
-@pytest.mark.parametrize("style,row,n", [
-    ("atomic", "1 1 0 0 0", 5), ("charge", "1 1 0.5 0 0 0", 6), ("molecular", "1 7 1 0 0 0", 6),
-    ("sphere", "1 1 0.8 1.0 0 0 0", 7), ("atomic", "1 1 0 0 0 1 -1 0", 8),
+@pytest.mark.parametrize("style,row,inferred", [
+    ("atomic", "1 1 0 0 0", "atomic"),
+    ("charge", "1 1 -0.5 0 0 0", "charge"),          # a negative charge: not dpd/mdpd
+    ("charge", "1 1 0.5 0 0 0", None),                # charge, dpd theta or mdpd rho
+    ("molecular", "1 7 1 0 0 0", "molecular"),        # 7 is no type (1 atom type): not charge
+    ("sphere", "1 1 0.8 1.0 0 0 0", None),            # sphere or peri, edpd, ... (no Velocities)
+    ("atomic", "1 1 0.5 0.5 0.5 1 -1 0", "atomic"),     # image flags; espin 0.5: not electron
 ])
-def test_styles(tmp_path, style, row, n):
+def test_styles(tmp_path, style, row, inferred):
     text = f"title\n\n1 atoms\n1 atom types\n0 1 xlo xhi\n0 1 ylo yhi\n0 1 zlo zhi\n\nAtoms # {style}\n\n{row}\n"
     p = tmp_path / "s.data"
     p.write_text(text)
@@ -77,8 +81,10 @@ def test_styles(tmp_path, style, row, n):
         assert f.radii[0] == pytest.approx(0.2)
     # without the comment: inferred where unambiguous, else asks for atom_style=
     p.write_text(text.replace(f"Atoms # {style}", "Atoms"))
-    if n in (5, 8):
-        assert len(luxel.io.read(p, radius=0.2)[0]) == 1
+    if inferred:
+        s = luxel.io.read(p, radius=0.2)
+        assert len(s[0]) == 1 and s.metadata["atom_style"] == inferred
+        assert s.metadata["atom_style_inferred"]
     else:
         with pytest.raises(ReadError, match="atom_style="):
             luxel.io.read(p, radius=0.2)
@@ -90,7 +96,8 @@ def test_styles(tmp_path, style, row, n):
     (lambda t: t.replace("3 atoms", "2 atoms"), "more rows than"),
     (lambda t: t.replace("1 1 1 0.5 1 1 1", "1 1 1 0.5 1 q 1"), "line 19: column 6 is not a number"),
     (lambda t: t.replace("1 1 1 0.5 1 1 1 0 0 0", "1 1 1 0.5 1 1 1 0"), "line 19: expected 10 columns"),
-    (lambda t: t.replace("Atoms # full", "Atoms # hybrid"), "not supported"),
+    (lambda t: t.replace("Atoms # full", "Atoms # hybrid"), "hybrid: cannot tell the sub-styles"),
+    (lambda t: t.replace("Atoms # full", "Atoms # tdpd"), "not supported"),
     (lambda t: t.replace("Atoms # full", "Atoms # atomic"), "atomic has 5 columns"),
     (lambda t: t.replace("3 atoms\n", ""), "no 'N atoms'"),
     (lambda t: "", "empty file"),

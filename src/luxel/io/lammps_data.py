@@ -1,23 +1,20 @@
 """LAMMPS data file reader (the ``read_data`` / ``write_data`` format), one frame.
 
-The header gives counts (``N atoms``, ``M atom types``) and the box (``xlo xhi`` ...,
-``xy xz yz``); sections follow, each a keyword line, a blank line and the rows. ``Atoms``
-rows depend on the atom style, taken from the ``Atoms # style`` comment, else the
-``atom_style=`` option, else inferred from the column count where that is unambiguous:
+The header gives counts (``N atoms``, ``M atom types``, ``N bonds``, ...) and the box
+(``xlo xhi`` ...; the tilt ``xy xz yz`` is not kept); sections follow, each a keyword line,
+a blank line and the rows. ``Atoms`` rows depend on the atom style: the ``atom_style=``
+option, else the ``Atoms # style`` comment, else inferred from what the file says (see
+:mod:`luxel.io.lammps_styles`: every ``read_data`` style with positions, ``hybrid``
+included). When several styles still fit, a ReadError names them and asks for the option.
 
-=========  ===============================  ====================
-style      columns                          radius
-=========  ===============================  ====================
-atomic     id type x y z                    by type / option
-charge     id type q x y z                  by type / option
-molecular  id mol type x y z                by type / option
-full       id mol type q x y z              by type / option
-sphere     id type diameter density x y z   diameter / 2
-=========  ===============================  ====================
-
-Three trailing integer image flags per row are accepted (attribute ``"image"``). A
-``Velocities`` section becomes attribute ``"velocity"``, ``Masses`` attribute ``"mass"``.
-Atoms are sorted by id.
+Radii: ``diameter / 2`` (``sphere``, ``bpm/sphere``), ``mradius`` (``mesont``), ``cradius``
+(``smd``), the volume-equivalent radius of the ``Ellipsoids`` shape (``ellipsoid``); else,
+and for point particles (diameter 0, ellipsoid flag 0), by type / option (docs/io.md).
+Attributes: ``id``, ``molecule`` (mol), ``charge`` (q), ``diameter``, ``density``,
+``dipole``, ``image`` (three trailing integer flags), ``mass`` (Masses, or a mass column),
+``velocity`` and ``angular_velocity`` / ``angular_momentum`` (Velocities), ``shape`` and
+``quaternion`` (Ellipsoids), and every other style column under its name. Atoms are sorted
+by id.
 """
 
 from __future__ import annotations
@@ -30,20 +27,8 @@ from ..errors import ReadError
 from ..scene import Scene
 from ._registry import (Format, RadiiMap, RadiusPolicy, decode, is_number, lammps_types,
                         make_frame, parse_rows, register)
+from .lammps_styles import LAYOUTS, STYLES, UNREAD, Candidate, FileFacts, fitting_styles, parse_style
 
-STYLES: dict[str, tuple[str, ...]] = {
-    "atomic": ("id", "type", "x", "y", "z"),
-    "charge": ("id", "type", "q", "x", "y", "z"),
-    "molecular": ("id", "mol", "type", "x", "y", "z"),
-    "bond": ("id", "mol", "type", "x", "y", "z"),
-    "angle": ("id", "mol", "type", "x", "y", "z"),
-    "full": ("id", "mol", "type", "q", "x", "y", "z"),
-    "sphere": ("id", "type", "diameter", "density", "x", "y", "z"),
-    "dipole": ("id", "type", "q", "x", "y", "z", "mux", "muy", "muz"),
-}
-#: LAMMPS atom styles that exist but are not read (a clear error rather than a wrong guess).
-_OTHER_STYLES = {"hybrid", "ellipsoid", "body", "line", "tri", "peri", "template", "electron", "dpd",
-                 "edpd", "mdpd", "spin", "bpm/sphere", "wavepacket", "sph", "amoeba", "oxdna"}
 SECTIONS = {
     "Atoms", "Velocities", "Masses", "Ellipsoids", "Lines", "Triangles", "Bodies", "Bonds", "Angles",
     "Dihedrals", "Impropers", "Pair Coeffs", "PairIJ Coeffs", "Bond Coeffs", "Angle Coeffs",
@@ -51,12 +36,24 @@ SECTIONS = {
     "MiddleBondTorsion Coeffs", "EndBondTorsion Coeffs", "AngleTorsion Coeffs",
     "AngleAngleTorsion Coeffs", "BondBond13 Coeffs", "AngleAngle Coeffs", "Atom Type Labels",
     "Bond Type Labels", "Angle Type Labels", "Dihedral Type Labels", "Improper Type Labels",
+    "Molecules", "CS-Info",
 }
+#: Column triples that become one (N, 3) attribute.
+_VECTORS = {("mux", "muy", "muz"): "dipole", ("spx", "spy", "spz"): "spin",
+            ("normx", "normy", "normz"): "normal", ("x0", "y0", "z0"): "reference_position",
+            ("ix", "iy", "iz"): "image"}
+_NAMES = {"mol": "molecule", "q": "charge"}
+_NOT_ATTRIBUTES = {"type", "x", "y", "z"}
 
 
 def read_lammps_data(path: Path, *, radius: float | None = None, radii: RadiiMap = None,
                      atom_style: str | None = None) -> Scene:
-    """Read a LAMMPS data file (see the module docstring); ``atom_style`` overrides the comment."""
+    """Read a LAMMPS data file (see the module docstring); ``atom_style`` overrides the comment.
+
+    ``atom_style`` is a style name (``"full"``) or a hybrid with its sub-styles
+    (``"hybrid sphere dipole"``). Positions are in the file's length unit (that of the
+    LAMMPS ``units`` of the run; the file does not say which).
+    """
     with open(path, "rb") as fh:
         raw = fh.read()
     if not raw.strip():
@@ -71,6 +68,8 @@ def read_lammps_data(path: Path, *, radius: float | None = None, radii: RadiiMap
         body = body.strip()
         if body in SECTIONS:
             sections[body] = (i, comment.strip())
+        elif sections and body[:1].isalpha() and not lines[i - 1].strip():
+            sections[body] = (i, comment.strip())  # a section of a fix (read_data ... fix)
         elif not sections and body:
             _header_line(path, body, i + 1, counts, bounds)
         i += 1
@@ -82,27 +81,35 @@ def read_lammps_data(path: Path, *, radius: float | None = None, radii: RadiiMap
     start, comment = sections["Atoms"]
     first, rows = _section_rows(path, lines, start, n, sections)
     ncols = len(rows.split("\n", 1)[0].split("#")[0].split())
-    word = comment.split()[0] if comment else ""
-    style = atom_style or (word if word in STYLES or word in _OTHER_STYLES else None)
-    columns = _columns(path, style, ncols, first)
-    data, _ = parse_rows(path, rows, nrows=n, ncols=len(columns), first_line=first, comments="#")
+    data, _ = parse_rows(path, rows, nrows=n, ncols=ncols, first_line=first, comments="#")
+    vel = None
+    if "Velocities" in sections:
+        vfirst, vrows = _section_rows(path, lines, sections["Velocities"][0], n, sections)
+        nv = len(vrows.split("\n", 1)[0].split("#")[0].split())
+        vel, _ = parse_rows(path, vrows, nrows=n, ncols=max(nv, 4), first_line=vfirst, comments="#",
+                            what="Velocities")
+    facts = FileFacts(counts, bounds, "Masses" in sections, None if vel is None else vel.shape[1])
+    cand, inferred = _choose(path, atom_style, comment, data, facts, first)
+    columns = cand.columns
     col = {c: k for k, c in enumerate(columns)}
-    ids = data[:, col["id"]]
-    order = np.argsort(ids, kind="stable")
+    order = np.argsort(data[:, 0], kind="stable")
     data = data[order]
+    ids = data[:, 0]
     types, names = lammps_types(path, data[:, col["type"]], line=first, ntypes=counts.get("atom types", 0))
-    attributes: dict[str, np.ndarray] = {"id": data[:, col["id"]].astype(np.int64)}
-    if "mol" in col:
-        attributes["molecule"] = data[:, col["mol"]].astype(np.int64)
-    if "q" in col:
-        attributes["charge"] = data[:, col["q"]]
-    if "density" in col:
-        attributes["density"] = data[:, col["density"]]
-    if "mux" in col:
-        attributes["dipole"] = data[:, [col["mux"], col["muy"], col["muz"]]]
-    if "ix" in col:
-        attributes["image"] = data[:, [col["ix"], col["iy"], col["iz"]]].astype(np.int64)
-    if "Masses" in sections:
+    attributes: dict[str, np.ndarray] = {"id": ids.astype(np.int64)}
+    used = {"id", "type", "x", "y", "z"}
+    for triple, name in _VECTORS.items():
+        if all(c in col for c in triple):
+            v = data[:, [col[c] for c in triple]]
+            attributes[name] = v.astype(np.int64) if name == "image" else v
+            used |= set(triple)
+    for c in columns:
+        if c not in used and c not in _NOT_ATTRIBUTES:
+            v = data[:, col[c]]
+            integral = c in ("mol", "template_index", "template_atom", "espin", "etag", "status",
+                             "buckling", "bond_nt1", "bond_nt2") or c.endswith("flag")
+            attributes[_NAMES.get(c, c)] = v.astype(np.int64) if integral else v
+    if "Masses" in sections and "mass" not in col:
         mfirst, mrows = _section_rows(path, lines, sections["Masses"][0], len(names), sections)
         masses, _ = parse_rows(path, mrows, nrows=len(names), ncols=2, first_line=mfirst, comments="#",
                                what="Masses")
@@ -112,28 +119,107 @@ def read_lammps_data(path: Path, *, radius: float | None = None, radii: RadiiMap
             raise ReadError(path, "Masses refers to a type that does not exist", line=mfirst)
         table[t - 1] = masses[:, 1]
         attributes["mass"] = table[types]
-    if "Velocities" in sections:
-        vfirst, vrows = _section_rows(path, lines, sections["Velocities"][0], n, sections)
-        nv = len(vrows.split("\n", 1)[0].split("#")[0].split())
-        vel, _ = parse_rows(path, vrows, nrows=n, ncols=max(nv, 4), first_line=vfirst, comments="#",
-                            what="Velocities")
+    if vel is not None:
         vorder = np.argsort(vel[:, 0], kind="stable")
-        if not np.array_equal(vel[vorder, 0], data[:, col["id"]]):
+        if not np.array_equal(vel[vorder, 0], ids):
             raise ReadError(path, "Velocities ids do not match Atoms ids", line=vfirst)
-        attributes["velocity"] = vel[vorder][:, 1:4]
-    file_radii = data[:, col["diameter"]] / 2 if "diameter" in col else None
-    r = RadiusPolicy(path, radius, radii).resolve(n, file_radii, types, names)
+        vel = vel[vorder]
+        attributes["velocity"] = vel[:, 1:4]
+        if vel.shape[1] == 7:
+            spin = any(s in cand.style for s in ("ellipsoid", "tri", "body"))
+            attributes["angular_momentum" if spin else "angular_velocity"] = vel[:, 4:7]
+        elif vel.shape[1] == 5:
+            attributes["ervel"] = vel[:, 4]
+    file_radii = _file_radii(path, lines, sections, counts, data, col, ids, attributes)
+    policy = RadiusPolicy(path, radius, radii)
+    if file_radii is None or np.all(file_radii > 0):
+        r = policy.resolve(n, file_radii, types, names)
+    else:  # point particles among finite ones: those take the radius by type / option
+        fallback = np.broadcast_to(policy.resolve(n, None, types, names), (n,))
+        r = np.where(file_radii > 0, file_radii, fallback)
     box = None
     if len(bounds) == 3:
         box = np.array([[bounds[a][0] for a in "xyz"], [bounds[a][1] for a in "xyz"]])
     frame = make_frame(path, None, positions=data[:, [col["x"], col["y"], col["z"]]], radii=r,
                        types=types, type_names=names, attributes=attributes, box=box)
-    return Scene([frame], source=str(path), metadata={"format": "lammps-data", "atom_style": columns_style(columns)})
+    return Scene([frame], source=str(path), metadata={
+        "format": "lammps-data", "atom_style": cand.style, "atom_style_inferred": inferred,
+        "length_unit": "as in the file (the LAMMPS 'units' of the run)"})
 
 
-def columns_style(columns: tuple[str, ...]) -> str:
-    base = columns[:-3] if columns[-1] == "iz" else columns
-    return next(s for s, c in STYLES.items() if c == base)
+def _choose(path: Path, option: str | None, comment: str, data: np.ndarray, facts: FileFacts,
+            line: int) -> tuple[Candidate, bool]:
+    """The columns to read: from ``atom_style=``, else the comment, else inferred (bool: inferred)."""
+    ncols = data.shape[1]
+    comment = comment.replace(":", " ")  # "Atoms # dielectric: id mol type ..."
+    given = option if option is not None else comment
+    word = comment.split()[0] if comment.split() else ""
+    if option is not None or word in STYLES or word in UNREAD or word == "hybrid":
+        parsed = parse_style(given)
+        where = "atom_style=" if option is not None else "the 'Atoms # ...' comment"
+        if parsed is None and given.split()[:1] != ["hybrid"]:
+            raise ReadError(path, f"atom style {given!r} ({where}) is not supported (supported: "
+                            f"{', '.join(s for s in STYLES if s != 'oxdna')}, hybrid S1 S2 ...)", line=line - 2)
+        if parsed is not None and parsed[0] in LAYOUTS:
+            fits = fitting_styles(data, facts, only=LAYOUTS[parsed[0]])
+            if len(fits) == 1:
+                return fits[0], False
+            raise ReadError(path, f"atom style {parsed[0]}: the Atoms columns fit "
+                            + (" and ".join(c.style for c in fits) if fits else "none")
+                            + f" of its layouts ({', '.join(LAYOUTS[parsed[0]])}); pass atom_style= one of them",
+                            line=line)
+        if parsed is not None:
+            style, base = parsed
+            if ncols == len(base) + 3:
+                return Candidate(style, base + ("ix", "iy", "iz")), False
+            if ncols != len(base):
+                raise ReadError(path, f"atom style {style} has {len(base)} columns (or {len(base) + 3} with "
+                                f"image flags), found {ncols}", line=line)
+            return Candidate(style, base), False
+        fits = fitting_styles(data, facts, hybrid=True)  # 'hybrid' without its sub-styles
+        if len(fits) == 1:
+            return fits[0], True
+        what = " or ".join(f"'{c.style}'" for c in fits[:6]) + (" or ..." if len(fits) > 6 else "")
+        raise ReadError(path, f"atom style hybrid: cannot tell the sub-styles from {ncols} columns"
+                        + (f" ({what})" if fits else " (no combination of one or two sub-styles fits)")
+                        + "; pass atom_style='hybrid S1 S2 ...'", line=line)
+    fits = fitting_styles(data, facts)
+    if len(fits) == 1:
+        return fits[0], True
+    if not fits:
+        raise ReadError(path, f"{ncols} columns in Atoms fit no atom style (checked the column count, "
+                        "the value of each column, the header and the sections); add '# style' after "
+                        "'Atoms' or pass atom_style=", line=line)
+    names = " or ".join(c.style for c in fits)
+    raise ReadError(path, f"cannot tell the atom style from {ncols} columns ({names}); "
+                    "add '# style' after 'Atoms' or pass atom_style=", line=line)
+
+
+def _file_radii(path: Path, lines: list[str], sections: dict[str, tuple[int, str]],
+                counts: dict[str, int], data: np.ndarray, col: dict[str, int], ids: np.ndarray,
+                attributes: dict[str, np.ndarray]) -> np.ndarray | None:
+    """Radii from the style's columns (0 where a particle is a point), or None."""
+    if "diameter" in col:
+        return data[:, col["diameter"]] / 2
+    for name in ("mradius", "cradius"):
+        if name in col:
+            return data[:, col[name]].copy()
+    if "ellipsoidflag" in col and "Ellipsoids" in sections and counts.get("ellipsoids", 0) > 0:
+        m = counts["ellipsoids"]
+        efirst, erows = _section_rows(path, lines, sections["Ellipsoids"][0], m, sections)
+        ell, _ = parse_rows(path, erows, nrows=m, ncols=8, first_line=efirst, comments="#",
+                            what="Ellipsoids")
+        at = np.searchsorted(ids, ell[:, 0])
+        if np.any(at >= len(ids)) or np.any(ids[np.minimum(at, len(ids) - 1)] != ell[:, 0]):
+            raise ReadError(path, "Ellipsoids refers to an atom id not in Atoms", line=efirst)
+        if np.any(ell[:, 1:4] <= 0):
+            raise ReadError(path, "Ellipsoids shape (diameters) must be positive", line=efirst)
+        shape = np.zeros((len(ids), 3))
+        quat = np.zeros((len(ids), 4))
+        shape[at], quat[at] = ell[:, 1:4], ell[:, 4:8]
+        attributes["shape"], attributes["quaternion"] = shape, quat
+        return np.cbrt(np.prod(shape, axis=1)) / 2  # volume-equivalent sphere; 0 for points
+    return None
 
 
 def _header_line(path: Path, body: str, lineno: int, counts: dict[str, int],
@@ -161,43 +247,22 @@ def _section_rows(path: Path, lines: list[str], start: int, n: int,
                   sections: dict[str, tuple[int, str]]) -> tuple[int, str]:
     """(1-based first line, text of the ``n`` rows) of the section whose keyword is at ``start``."""
     i = start + 1
-    while i < len(lines) and not lines[i].strip():
+    if i < len(lines) and lines[i].strip()[:1].isalpha():
+        i += 1  # LAMMPS skips the line after the keyword, whatever it holds (a column legend)
+    while i < len(lines) and not lines[i].split("#", 1)[0].strip():  # blank or comment-only
         i += 1
     stop = min([s for s, _ in sections.values() if s > start] + [len(lines)])
     rows = lines[i:min(i + n, stop)]
-    rest = [ln for ln in lines[i + n:stop] if ln.strip()]
+    rest = [ln for ln in lines[i + n:stop] if ln.split("#", 1)[0].strip()]
     name = lines[start].split("#")[0].strip()
     if len(rows) < n or any(not r.strip() for r in rows):
         got = next((k for k, r in enumerate(rows) if not r.strip()), len(rows))
         raise ReadError(path, f"section {name} has {got} rows, the header says {n}", line=i + 1 + got)
     if rest:
         raise ReadError(path, f"section {name} has more rows than the {n} the header says",
-                        line=i + n + 1 + next(k for k, ln in enumerate(lines[i + n:stop]) if ln.strip()))
+                        line=i + n + 1 + next(k for k, ln in enumerate(lines[i + n:stop])
+                                              if ln.split("#", 1)[0].strip()))
     return i + 1, "\n".join(rows) + "\n"
-
-
-def _columns(path: Path, style: str | None, ncols: int, line: int) -> tuple[str, ...]:
-    image = ("ix", "iy", "iz")
-    if style is not None:
-        if style not in STYLES:
-            raise ReadError(path, f"atom style {style!r} is not supported (supported: {', '.join(STYLES)})",
-                            line=line - 2)
-        base = STYLES[style]
-        if ncols == len(base) + 3:
-            return base + image
-        if ncols != len(base):
-            raise ReadError(path, f"atom style {style} has {len(base)} columns (or {len(base) + 3} with image "
-                            f"flags), found {ncols}", line=line)
-        return base
-    fits = [s for s, c in STYLES.items() if ncols in (len(c), len(c) + 3)]
-    distinct = {STYLES[s] for s in fits}
-    if len(distinct) == 1:
-        base = STYLES[fits[0]]
-        return base if ncols == len(base) else base + image
-    if not fits:
-        raise ReadError(path, f"{ncols} columns in Atoms fit no supported atom style", line=line)
-    raise ReadError(path, f"cannot tell the atom style from {ncols} columns ({' or '.join(fits)}); "
-                    "add '# style' after 'Atoms' or pass atom_style=", line=line)
 
 
 def sniff(head: bytes) -> bool:
