@@ -56,8 +56,8 @@ def test_errors(tmp_path):
         luxel.io.read(empty)
     p = tmp_path / "a.xyz"
     p.write_text(XYZ)
-    with pytest.raises(ReadError, match="unknown format 'pdb'.*supported"):
-        luxel.io.read(p, format="pdb")
+    with pytest.raises(ReadError, match="unknown format 'mol2'.*supported"):
+        luxel.io.read(p, format="mol2")
     with pytest.raises(ReadError, match="unknown option"):
         luxel.io.read(p, atom_style="full")
     with pytest.raises(ReadError, match="radius= must be a positive"):

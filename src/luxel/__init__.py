@@ -11,7 +11,11 @@ use). The friendly functions ``luxel.read``, ``luxel.open``, ``luxel.bake``,
 
 Scenes and files
     :class:`Scene`, :class:`Frame` — validated, immutable particle data (one or more frames)
-    :func:`read` — open a particle file (npz/npy, XYZ/extXYZ, LAMMPS dump and data, GSD, HDF5, CSV)
+    :func:`read` — open a particle file (npz/npy, XYZ/extXYZ, LAMMPS dump and data, GSD, HDF5, CSV;
+    through MDAnalysis, ASE and meshio: PDB, mmCIF, GRO, XTC, TRR, DCD, AMBER NetCDF, POSCAR,
+    XDATCAR, CIF, CFG, VTK; Gadget/AREPO HDF5 snapshots)
+    :func:`from_ase`, :func:`from_mdanalysis`, :func:`from_mdtraj`, :func:`from_ovito` — scenes
+    from those libraries' objects (optional dependencies, imported when called)
     :mod:`luxel.scene.examples` — seeded example scenes (cube4, cracked_block, gas, ...)
 Acceleration
     :func:`luxel.accel.build` — grid/BVH over spheres; closest-hit and any-hit ray queries
@@ -56,8 +60,8 @@ from .scene import Frame, Scene, examples
 __version__ = "0.3.0"
 
 __all__ = ["AmbientOcclusion", "Camera", "DiffuseInterreflection", "Frame", "Phong", "Scene",
-           "Sun", "bake", "errors", "examples", "open", "read", "render", "show", "write_npy",
-           "write_png", "__version__"]
+           "Sun", "bake", "errors", "examples", "from_ase", "from_mdanalysis", "from_mdtraj",
+           "from_ovito", "open", "read", "render", "show", "write_npy", "write_png", "__version__"]
 
 #: Subpackages and modules reachable as attributes after ``import luxel``, imported on first
 #: use (PEP 562), so that ``luxel.compress.vq(...)`` works without ``import luxel.compress``
@@ -91,6 +95,38 @@ def read(path, format=None, **options):  # noqa: A002 - mirrors luxel.io.read
     from .io import read as _read
 
     return _read(path, format=format, **options)
+
+
+def from_ase(atoms_or_trajectory, *, radius=None, radii=None):
+    """A Scene from an ``ase.Atoms`` or a sequence of them, lazy (see
+    :func:`luxel.io.ase_io.from_ase`; needs ``luxel[ase]``). Positions and radii in Å."""
+    from .io.ase_io import from_ase as _from
+
+    return _from(atoms_or_trajectory, radius=radius, radii=radii)
+
+
+def from_mdanalysis(universe_or_atomgroup, *, radius=None, radii=None):
+    """A lazy Scene over an MDAnalysis Universe's or AtomGroup's trajectory (see
+    :func:`luxel.io.mdanalysis.from_mdanalysis`; needs ``luxel[mdanalysis]``). Å."""
+    from .io.mdanalysis import from_mdanalysis as _from
+
+    return _from(universe_or_atomgroup, radius=radius, radii=radii)
+
+
+def from_mdtraj(trajectory, *, radius=None, radii=None):
+    """A lazy Scene over an ``mdtraj.Trajectory`` (see :func:`luxel.io.mdtraj_ovito.from_mdtraj`;
+    needs ``luxel[mdtraj]``). Positions and radii in nm."""
+    from .io.mdtraj_ovito import from_mdtraj as _from
+
+    return _from(trajectory, radius=radius, radii=radii)
+
+
+def from_ovito(data_collection_or_pipeline, *, radius=None, radii=None):
+    """A Scene from an OVITO DataCollection, or a lazy one over a Pipeline (see
+    :func:`luxel.io.mdtraj_ovito.from_ovito`; needs ``luxel[ovito]``)."""
+    from .io.mdtraj_ovito import from_ovito as _from
+
+    return _from(data_collection_or_pipeline, radius=radius, radii=radii)
 
 
 def show(data, height=600, **options):

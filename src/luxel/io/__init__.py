@@ -16,6 +16,8 @@ from ._registry import Format, detect, formats, read, register
 
 # Registration order is sniffing order: binary magic numbers first, then text formats from
 # the most to the least distinctive.
-from . import npz, gsd, hdf5, lammps_dump, xyz, lammps_data, table  # noqa: E402,F401  isort: skip
+# The readers through other libraries (ASE, MDAnalysis, meshio) import them only when a file
+# is read.
+from . import npz, gsd, hdf5, mdanalysis, lammps_dump, ase_io, xyz, lammps_data, table  # noqa: E402,F401  isort: skip
 
 __all__ = ["Format", "detect", "formats", "read", "register"]

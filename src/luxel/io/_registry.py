@@ -56,7 +56,8 @@ def register(fmt: Format) -> Format:
 
 
 def formats() -> dict[str, tuple[str, ...]]:
-    """Registered format names and the suffixes each is chosen by, e.g. ``{"xyz": (".xyz", ".extxyz"), ...}``."""
+    """Registered format names and the suffixes each is chosen by, e.g. ``{"xyz": (".xyz", ".extxyz"), ...}``
+    (an entry without a dot is the start of a file name: ``"POSCAR"``)."""
     return {f.name: f.suffixes for f in _FORMATS.values()}
 
 
@@ -92,6 +93,9 @@ def detect(path: str | os.PathLike[str]) -> str:
     suffix = p.suffix.lower()
     for f in _FORMATS.values():
         if suffix in f.suffixes:
+            return f.name
+    for f in _FORMATS.values():  # file names without a suffix: POSCAR, XDATCAR_300K, ...
+        if any(not s.startswith(".") and p.name.upper().startswith(s) for s in f.suffixes):
             return f.name
     what = "empty file" if not head else "unrecognized file format"
     raise ReadError(p, f"{what}; supported formats: {_supported()} (or pass format=)")
