@@ -74,10 +74,22 @@ def is_store(path: str | Path) -> bool:
 
 
 def read_options(p: argparse.ArgumentParser) -> None:
-    """Options of commands that read particle files (``--format``, ``--radius``)."""
+    """Options of commands that read particle files (``--format``, ``--radius``,
+    ``--topology``); :func:`read_kwargs` turns them into ``luxel.io.read`` keywords."""
     p.add_argument("--format", default=None, help="file format (default: from suffix and content)")
     p.add_argument("--radius", type=float, default=None,
                    help="radius for files without radii (default 1.0, with a warning)")
+    p.add_argument("--topology", default=None, metavar="TOP",
+                   help="topology file for a trajectory without one (XTC, TRR, DCD, NetCDF): "
+                        "GRO, PDB, TPR, PSF, PRMTOP, ...")
+
+
+def read_kwargs(args: argparse.Namespace) -> dict:
+    """``luxel.io.read`` keywords from the options of :func:`read_options` (those given)."""
+    out: dict = {"format": getattr(args, "format", None), "radius": getattr(args, "radius", None)}
+    if getattr(args, "topology", None) is not None:
+        out["topology"] = args.topology
+    return out
 
 
 def model_options(p: argparse.ArgumentParser, defaults: bool) -> None:

@@ -1,11 +1,11 @@
-"""``luxel info FILE|STORE``: particles, frames, bounds, radii and attributes of a particle
-file, or what a store holds (frames, PLTs, representations with their metrics)."""
+"""``luxel info FILE|STORE``: particles, frames, bounds, radii, length unit and attributes of
+a particle file, or what a store holds (frames, PLTs, representations with their metrics)."""
 
 from __future__ import annotations
 
 import argparse
 
-from ._util import frame_range, is_store, read_options
+from ._util import frame_range, is_store, read_kwargs, read_options
 
 
 def add_parser(sub, common: argparse.ArgumentParser) -> None:
@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
 
     if is_store(args.file):
         return _store_info(args)
-    scene = read(args.file, format=args.format, radius=args.radius)
+    scene = read(args.file, **read_kwargs(args))
     k = frame_range(str(args.frame), len(scene), args.file)[0]
     f = scene[k]
     lo, hi = f.bounds()
@@ -35,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
         f"particles   {len(f)}",
         f"bounds      [{lo[0]:.6g}, {hi[0]:.6g}] x [{lo[1]:.6g}, {hi[1]:.6g}] x [{lo[2]:.6g}, {hi[2]:.6g}]",
         f"radii       {float(f.radii.min()):.6g} .. {float(f.radii.max()):.6g}",
+        f"length unit {scene.metadata.get('length_unit', 'as in the file (the format does not say)')}",
         f"types       {len(f.type_names)}: " + ", ".join(
             f"{name} ({int(np.count_nonzero(f.types == t))})" for t, name in enumerate(f.type_names)),
     ]
@@ -47,6 +48,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         out.append("attributes  none")
     for key, value in scene.metadata.items():
+        if key == "length_unit":
+            continue
         if isinstance(value, (list, tuple)) and len(value) > 6:
             value = f"[{value[0]}, {value[1]}, ..., {value[-1]}] ({len(value)} values)"
         out.append(f"{key:<11} {value}")

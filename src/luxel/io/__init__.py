@@ -2,13 +2,15 @@
 
 >>> import luxel.io
 >>> sorted(luxel.io.formats())  # doctest: +NORMALIZE_WHITESPACE
-['gsd', 'hdf5', 'lammps-data', 'lammps-dump', 'npy', 'npz', 'table', 'xyz']
+['cfg', 'cif', 'dcd', 'gadget', 'gro', 'gsd', 'hdf5', 'lammps-data', 'lammps-dump', 'netcdf',
+ 'npy', 'npz', 'pdb', 'table', 'trr', 'vasp', 'vtk', 'xdatcar', 'xtc', 'xyz']
 
 Each format is one module registering a reader; :func:`read` chooses by content (sniffing
 the first bytes), then by suffix, unless ``format=`` is given. Multi-frame formats return a
 lazy :class:`~luxel.scene.Scene` whose frames are parsed when first accessed. Every problem
 with a file raises :class:`luxel.errors.ReadError` naming the file and the line or frame.
-Optional dependencies (``gsd``, ``h5py``) are imported only when such a file is read.
+Optional dependencies (``gsd``, ``h5py``, ``MDAnalysis``, ``ase``, ``meshio``) are imported
+only when such a file is read; a missing one is a ReadError naming the extra to install.
 See docs/io.md.
 """
 
@@ -18,6 +20,6 @@ from ._registry import Format, detect, formats, read, register
 # the most to the least distinctive.
 # The readers through other libraries (ASE, MDAnalysis, meshio) import them only when a file
 # is read.
-from . import npz, gsd, hdf5, mdanalysis, lammps_dump, ase_io, xyz, lammps_data, table  # noqa: E402,F401  isort: skip
+from . import npz, gsd, hdf5, mdanalysis, vtk, lammps_dump, ase_io, xyz, lammps_data, table  # noqa: E402,F401  isort: skip
 
 __all__ = ["Format", "detect", "formats", "read", "register"]

@@ -9,7 +9,7 @@ Datasets are named by option (``positions="/particles/pos"``, ``radii="/particle
 a ``box`` dataset (2, 3) or (T, 2, 3). The H5MD layout ``/particles/<group>/position/value``
 (T, N, 3) is recognized (an element's ``value`` dataset stands for the element). Other numeric
 datasets next to the positions with leading dimension N (or T, N) become attributes. Only the
-slice of the frame asked for is read.
+slice of the frame asked for is read. Gadget/AREPO snapshots go to :mod:`luxel.io.gadget`.
 """
 
 from __future__ import annotations
@@ -64,11 +64,20 @@ def _near(cands: list[str], anchor: str) -> str | None:
 
 
 def read_hdf5(path: Path, *, radius: float | None = None, radii: Any = None, positions: str | None = None,
-              types: str | None = None, diameter: str | None = None, type_names: str | None = None) -> Scene:
-    """Read particles from an HDF5 / H5MD file (see the module docstring)."""
+              types: str | None = None, diameter: str | None = None, type_names: str | None = None,
+              particle_types: Any = None) -> Scene:
+    """Read particles from an HDF5 / H5MD file (see the module docstring); a Gadget/AREPO
+    snapshot (``/Header`` and ``/PartTypeK/Coordinates``) is read by :mod:`luxel.io.gadget`."""
     radii_path = radii if isinstance(radii, str) else None
     policy = RadiusPolicy(path, radius, None if radii_path else radii)
     with _open(path) as f:
+        from .gadget import is_gadget, read_gadget
+
+        named = (positions, radii_path, types, diameter, type_names)
+        if all(v is None for v in named) and is_gadget(f):
+            return read_gadget(path, f, radius=radius, radii=radii, particle_types=particle_types)
+        if particle_types is not None:
+            raise ReadError(path, "particle_types= is for Gadget/AREPO snapshots (no /Header and /PartTypeK here)")
         try:
             ds = _datasets(f)
         except Exception as exc:
@@ -158,4 +167,19 @@ def sniff(head: bytes) -> bool:
 
 
 register(Format("hdf5", (".h5", ".hdf5", ".h5md", ".hdf"), read_hdf5, sniff,
-                ("positions", "types", "diameter", "type_names"), "HDF5 / H5MD"))
+                ("positions", "types", "diameter", "type_names", "particle_types"), "HDF5 / H5MD"))
+
+
+def read_gadget_file(path: Path, *, radius: float | None = None, radii: Any = None,
+                     particle_types: Any = None) -> Scene:
+    """``format="gadget"``: a Gadget/AREPO HDF5 snapshot (see :mod:`luxel.io.gadget`)."""
+    from .gadget import is_gadget, read_gadget
+
+    with _open(path) as f:
+        if not is_gadget(f):
+            raise ReadError(path, "not a Gadget/AREPO snapshot (no /Header with /PartTypeK/Coordinates)")
+        return read_gadget(path, f, radius=radius, radii=radii, particle_types=particle_types)
+
+
+register(Format("gadget", (), read_gadget_file, lambda head: False, ("particle_types",),
+                "Gadget / AREPO / SWIFT HDF5 snapshot (h5py)"))

@@ -119,7 +119,7 @@ def read_with_mdanalysis(path: Path, mda_format: str | None, name: str, *, radiu
     """``MDAnalysis.Universe([topology,] path)`` as a lazy Scene (see the module docstring)."""
     mda = require("MDAnalysis", "mdanalysis", path)
     if topology is None and name in NEEDS_TOPOLOGY:
-        raise ReadError(path, f"a {name.upper()} trajectory holds no atom names or types: pass "
+        raise ReadError(path, f"{name.upper()} trajectories hold no atom names or types: pass "
                         "topology=FILE (--topology FILE), e.g. a GRO, PDB, TPR, PSF or PRMTOP file")
     if topology is not None and not Path(topology).is_file():
         raise ReadError(topology, "no such topology file")
