@@ -38,8 +38,9 @@ def read_vtk(path: Path, *, radius: float | None = None, radii: RadiiMap = None)
     quiet.setLevel(logging.ERROR)
     try:
         mesh = meshio.read(str(path), file_format="vtu" if path.suffix.lower() == ".vtu" else "vtk")
-    except Exception as exc:  # meshio raises anything on a bad file
-        raise ReadError(path, f"meshio cannot read it as VTK: {type(exc).__name__}: {exc}") from None
+    except (Exception, SystemExit) as exc:  # meshio raises anything on a bad file, even SystemExit
+        why = f"{type(exc).__name__}: {exc}" if not isinstance(exc, SystemExit) else "malformed file"
+        raise ReadError(path, f"meshio cannot read it as VTK: {why}") from None
     finally:
         quiet.setLevel(level)
     pts = np.asarray(mesh.points, dtype=np.float64)
