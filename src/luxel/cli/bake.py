@@ -49,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     opts = {} if args.radius is None else {"radius": args.radius}
     if args.format:
         opts["format"] = args.format
+    if args.topology:
+        opts["topology"] = args.topology
     st = prepare_store(args.input, args.output, opts)
     source = f"the store {st.path}"
     frames = None if args.frames is None else frame_range(args.frames, st.n_frames, source)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ._util import (UsageError, floats, frame_range, interrupted, is_store, model_from_args,
-                    model_options, progress, read_options, size)
+                    model_options, progress, read_kwargs, read_options, size)
 
 log = logging.getLogger("luxel")
 
@@ -287,7 +287,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         from ..io import read
 
-        scene = read(args.file, format=args.format, radius=args.radius)
+        scene = read(args.file, **read_kwargs(args))
         source = args.file
     frames = frame_range(args.frames, len(scene), source)
     if not frames:
