@@ -167,6 +167,23 @@ def test_from_ase():
         luxel.from_ase(42)
 
 
+def test_from_ase_trajectory_file_is_lazy(tmp_path):
+    from ase.build import bulk
+    from ase.io.trajectory import Trajectory
+
+    path = tmp_path / "md.traj"
+    with Trajectory(str(path), "w") as w:
+        for k in range(4):
+            a = bulk("Al", "fcc", a=4.05, cubic=True)
+            a.positions += 0.01 * k
+            w.write(a)
+    traj = Trajectory(str(path))
+    s = luxel.from_ase(traj)
+    assert len(s) == 4 and s.is_lazy
+    np.testing.assert_allclose(s[3].positions, traj[3].get_positions(), rtol=1e-6)
+    np.testing.assert_allclose(s[0].box, [[0, 0, 0], [4.05] * 3])
+
+
 def test_from_mdtraj(md):
     mdtraj = pytest.importorskip("mdtraj")
     t = mdtraj.load(str(md / "test.xtc"), top=str(md / "test_topology.pdb"))

@@ -126,7 +126,8 @@ def read(
         and otherwise the 0-based type index.
     **options
         Format-specific options (see docs/io.md), e.g. ``atom_style="full"`` for LAMMPS data
-        files or ``positions="/particles/pos"`` for HDF5.
+        files, ``positions="/particles/pos"`` for HDF5, ``topology="conf.gro"`` for an XTC,
+        TRR, DCD or NetCDF trajectory (read through MDAnalysis).
 
     Raises
     ------
