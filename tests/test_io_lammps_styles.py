@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import luxel
+import luxel.io
 from luxel.errors import ReadError
 
 DATA = Path(__file__).parent / "data" / "lammps"
@@ -136,3 +137,16 @@ def test_corrupt_copies_give_one_clear_error(tmp_path, name):
             luxel.read(p, radius=1.0)[0]
         except ReadError as exc:
             assert str(p) in str(exc)
+
+
+def test_gzipped_data_file(tmp_path):
+    import gzip
+
+    p = tmp_path / "data.rhodo.200.gz"
+    p.write_bytes(gzip.compress((DATA / "data.rhodo.200").read_bytes()))
+    assert luxel.io.detect(p) == "lammps-data"
+    f = luxel.read(p, radius=1.0)[0]
+    np.testing.assert_allclose(unwrapped(f).sum(axis=0), LAMMPS["data.rhodo.200"][2], rtol=1e-6)
+    p.write_bytes(p.read_bytes()[:300])
+    with pytest.raises(ReadError, match="data.rhodo.200.gz"):
+        luxel.read(p, radius=1.0, format="lammps-data")

@@ -44,6 +44,7 @@ class Format:
     sniff: Callable[[bytes], bool]
     options: tuple[str, ...] = ()
     description: str = ""
+    gzip: bool = False  # the reader also reads gzip-compressed files (FILE.gz)
 
 
 _FORMATS: dict[str, Format] = {}
@@ -77,6 +78,39 @@ def _head(path: Path) -> bytes:
         raise ReadError(path, f"cannot open: {exc.strerror or exc}") from None
 
 
+def _gunzip_head(path: Path) -> bytes:
+    import gzip
+    import zlib
+
+    try:
+        with gzip.open(path, "rb") as fh:
+            return fh.read(HEAD_BYTES)
+    except (OSError, EOFError, zlib.error):
+        return b""
+
+
+def _sniffs(f: Format, head: bytes) -> bool:
+    try:
+        return bool(f.sniff(head))
+    except Exception:
+        return False
+
+
+def read_maybe_gzip(path: Path) -> bytes:
+    """The bytes of ``path``, decompressed if it is gzip; a bad archive is a ReadError."""
+    import gzip
+    import zlib
+
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    if raw[:2] != b"\x1f\x8b":
+        return raw
+    try:
+        return gzip.decompress(raw)
+    except (OSError, EOFError, zlib.error) as exc:
+        raise ReadError(path, f"corrupt gzip file: {exc}") from None
+
+
 def detect(path: str | os.PathLike[str]) -> str:
     """Name of the format of ``path``: by content where a sniffer recognizes it, else by suffix.
 
@@ -84,6 +118,11 @@ def detect(path: str | os.PathLike[str]) -> str:
     """
     p = Path(path)
     head = _head(p)
+    if head[:2] == b"\x1f\x8b":  # gzip: formats whose readers read it, by content or inner suffix
+        inner = _gunzip_head(p)
+        for f in _FORMATS.values():
+            if f.gzip and (_sniffs(f, inner) or Path(p.stem).suffix.lower() in f.suffixes):
+                return f.name
     for f in _FORMATS.values():
         try:
             if f.sniff(head):

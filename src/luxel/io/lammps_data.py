@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import ReadError
 from ..scene import Scene
 from ._registry import (Format, RadiiMap, RadiusPolicy, decode, is_number, lammps_types,
-                        make_frame, parse_rows, register)
+                        make_frame, parse_rows, read_maybe_gzip, register)
 from .lammps_styles import LAYOUTS, STYLES, UNREAD, Candidate, FileFacts, fitting_styles, parse_style
 
 SECTIONS = {
@@ -54,8 +54,7 @@ def read_lammps_data(path: Path, *, radius: float | None = None, radii: RadiiMap
     (``"hybrid sphere dipole"``). Positions are in the file's length unit (that of the
     LAMMPS ``units`` of the run; the file does not say which).
     """
-    with open(path, "rb") as fh:
-        raw = fh.read()
+    raw = read_maybe_gzip(path)  # LAMMPS reads gzipped data files too
     if not raw.strip():
         raise ReadError(path, "empty file")
     lines = decode(path, raw).split("\n")
@@ -274,4 +273,4 @@ def sniff(head: bytes) -> bool:
 
 
 register(Format("lammps-data", (".data", ".lmp", ".lammps"), read_lammps_data, sniff, ("atom_style",),
-                "LAMMPS data file"))
+                "LAMMPS data file (also gzipped)", gzip=True))
