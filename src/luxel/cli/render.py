@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from ._util import (UsageError, floats, frame_range, interrupted, is_store, model_from_args,
-                    model_options, progress, read_options, size)
+                    model_options, progress, read_kwargs, read_options, size)
 
 
 def add_parser(sub, common: argparse.ArgumentParser) -> None:
@@ -224,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         from ..io import read
 
-        scene = read(args.file, format=args.format, radius=args.radius)
+        scene = read(args.file, **read_kwargs(args))
         data, source = scene, args.file
     frames = frame_range(args.frames, len(scene), source)
     if not frames:

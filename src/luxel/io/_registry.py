@@ -44,6 +44,7 @@ class Format:
     sniff: Callable[[bytes], bool]
     options: tuple[str, ...] = ()
     description: str = ""
+    gzip: bool = False  # the reader also reads gzip-compressed files (FILE.gz)
 
 
 _FORMATS: dict[str, Format] = {}
@@ -56,7 +57,8 @@ def register(fmt: Format) -> Format:
 
 
 def formats() -> dict[str, tuple[str, ...]]:
-    """Registered format names and the suffixes each is chosen by, e.g. ``{"xyz": (".xyz", ".extxyz"), ...}``."""
+    """Registered format names and the suffixes each is chosen by, e.g. ``{"xyz": (".xyz", ".extxyz"), ...}``
+    (an entry without a dot is the start of a file name: ``"POSCAR"``)."""
     return {f.name: f.suffixes for f in _FORMATS.values()}
 
 
@@ -76,6 +78,39 @@ def _head(path: Path) -> bytes:
         raise ReadError(path, f"cannot open: {exc.strerror or exc}") from None
 
 
+def _gunzip_head(path: Path) -> bytes:
+    import gzip
+    import zlib
+
+    try:
+        with gzip.open(path, "rb") as fh:
+            return fh.read(HEAD_BYTES)
+    except (OSError, EOFError, zlib.error):
+        return b""
+
+
+def _sniffs(f: Format, head: bytes) -> bool:
+    try:
+        return bool(f.sniff(head))
+    except Exception:
+        return False
+
+
+def read_maybe_gzip(path: Path) -> bytes:
+    """The bytes of ``path``, decompressed if it is gzip; a bad archive is a ReadError."""
+    import gzip
+    import zlib
+
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    if raw[:2] != b"\x1f\x8b":
+        return raw
+    try:
+        return gzip.decompress(raw)
+    except (OSError, EOFError, zlib.error) as exc:
+        raise ReadError(path, f"corrupt gzip file: {exc}") from None
+
+
 def detect(path: str | os.PathLike[str]) -> str:
     """Name of the format of ``path``: by content where a sniffer recognizes it, else by suffix.
 
@@ -83,6 +118,11 @@ def detect(path: str | os.PathLike[str]) -> str:
     """
     p = Path(path)
     head = _head(p)
+    if head[:2] == b"\x1f\x8b":  # gzip: formats whose readers read it, by content or inner suffix
+        inner = _gunzip_head(p)
+        for f in _FORMATS.values():
+            if f.gzip and (_sniffs(f, inner) or Path(p.stem).suffix.lower() in f.suffixes):
+                return f.name
     for f in _FORMATS.values():
         try:
             if f.sniff(head):
@@ -92,6 +132,9 @@ def detect(path: str | os.PathLike[str]) -> str:
     suffix = p.suffix.lower()
     for f in _FORMATS.values():
         if suffix in f.suffixes:
+            return f.name
+    for f in _FORMATS.values():  # file names without a suffix: POSCAR, XDATCAR_300K, ...
+        if any(not s.startswith(".") and p.name.upper().startswith(s) for s in f.suffixes):
             return f.name
     what = "empty file" if not head else "unrecognized file format"
     raise ReadError(p, f"{what}; supported formats: {_supported()} (or pass format=)")
@@ -122,7 +165,8 @@ def read(
         and otherwise the 0-based type index.
     **options
         Format-specific options (see docs/io.md), e.g. ``atom_style="full"`` for LAMMPS data
-        files or ``positions="/particles/pos"`` for HDF5.
+        files, ``positions="/particles/pos"`` for HDF5, ``topology="conf.gro"`` for an XTC,
+        TRR, DCD or NetCDF trajectory (read through MDAnalysis).
 
     Raises
     ------
