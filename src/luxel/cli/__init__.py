@@ -25,7 +25,7 @@ from ._util import UsageError, interrupted
 __all__ = ["COMMANDS", "OPTIONAL_COMMANDS", "UsageError", "main"]
 
 #: Subcommand modules of this package, in the order ``luxel --help`` lists them.
-COMMANDS: tuple[str, ...] = ("info", "render", "bake", "compress", "diff", "demo")
+COMMANDS: tuple[str, ...] = ("info", "render", "bake", "compress", "diff", "demo", "study")
 #: Subcommands registered only when their module exists (written elsewhere, may be absent).
 OPTIONAL_COMMANDS: tuple[str, ...] = ("view",)
 

@@ -1,0 +1,59 @@
+"""A study directory for the server, simulation and analysis tests, without rendering.
+
+``fake_study`` writes a manifest in the schema of :func:`luxel.study.make_stimuli` with
+tiny flat-colour PNGs (one per stimulus), so that tests of the API, the database and the
+statistics do not pay for numba compilation. ``test_study_stimuli`` tests the real images.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from PIL import Image
+
+from luxel.study.spec import MAIN_Q, PILOT_Q
+
+
+def fake_study(path: Path, n_pairs: int = 6, shadings=("LS", "AO", "DI"), practice: int = 1,
+               attention: int = 1, pilot: bool = True, completion_url: str = "") -> Path:
+    path.mkdir(parents=True, exist_ok=True)
+    (path / "images").mkdir(exist_ok=True)
+    pairs = {}
+    for i in range(n_pairs + practice + attention):
+        pairs[f"p{i}"] = {"name": f"p{i}", "a": f"c{i}a", "b": f"c{i}b", "views": ["v"],
+                          "lights": ["l"]}
+    names = list(pairs)
+    test, prac, att = (names[:n_pairs], names[n_pairs:n_pairs + practice],
+                       names[n_pairs + practice:])
+    images, stim = {}, {}
+    for pn, pr in pairs.items():
+        for c in (pr["a"], pr["b"]):
+            for s in shadings:
+                key = hashlib.sha256(f"{c}|{s}".encode()).hexdigest()[:20]
+                f = path / "images" / f"{key}.png"
+                col = tuple(int(x) for x in hashlib.sha256(key.encode()).digest()[:3])
+                Image.new("RGB", (16, 16), col).save(f)
+                images[key] = {"file": f"images/{key}.png",
+                               "sha256": hashlib.sha256(f.read_bytes()).hexdigest(),
+                               "config": c, "view": "v", "light": "l", "shading": s,
+                               "role": "stimulus"}
+                stim[f"{c}|v|l|{s}"] = key
+    exps = {"main": {"name": "main", "shadings": list(shadings), "pairs": test,
+                     "practice": prac, "attention": att, "reference": {"kind": "physical"},
+                     "question": MAIN_Q, "completion_url": completion_url,
+                     "answers": ["left", "right"]}}
+    if pilot:
+        exps["pilot"] = {"name": "pilot", "shadings": [shadings[0]], "pairs": test,
+                         "practice": [], "attention": att, "reference": {}, "question": PILOT_Q,
+                         "completion_url": "", "answers": ["different", "same"]}
+    m = {"luxel_version": "test", "spec": "fake", "spec_sha256": "", "complete": True,
+         "study": {"name": "fake", "width": 16, "height": 16, "background": [1, 1, 1],
+                   "color": [0.8, 0.8, 0.8], "seed": 0, "consent": "Consent text.",
+                   "participant_param": "pid"},
+         "pairs": pairs, "shadings": {s: {"name": s} for s in shadings},
+         "views": {"v": {}}, "lights": {"l": {}}, "experiments": exps, "stimuli": stim,
+         "references": {}, "images": images, "bakes": {}}
+    (path / "manifest.json").write_text(json.dumps(m))
+    return path
