@@ -81,7 +81,11 @@ def rm_anova(data, subject: str, within: str, dv: str,
     eff, err = a.iloc[0], a.iloc[1]
     df1, df2 = int(eff["DF"]), int(err["DF"])
     F = float(eff["F"])
-    sph = pg.sphericity(long, dv=dv, within=within, subject=subject)
+    if w.shape[1] > 2:
+        sph = pg.sphericity(long, dv=dv, within=within, subject=subject)
+        mw, mchi, mp = float(sph.W), float(sph.chi2), float(sph.pval)
+    else:  # two levels: sphericity holds trivially (pingouin returns no W then)
+        mw, mchi, mp = 1.0, 0.0, 1.0
     gg = float(pg.epsilon(long, dv=dv, within=within, subject=subject, correction="gg"))
     hf = min(1.0, float(pg.epsilon(long, dv=dv, within=within, subject=subject,
                                    correction="hf")))
@@ -89,8 +93,7 @@ def rm_anova(data, subject: str, within: str, dv: str,
             "eta2_partial": float(eff["np2"]),
             "ss_effect": float(eff["SS"]), "ss_error": float(err["SS"]),
             "ms_effect": float(eff["MS"]), "mse": float(err["MS"]),
-            "mauchly_W": float(sph.W), "mauchly_chi2": float(sph.chi2), "mauchly_p":
-            float(sph.pval) if w.shape[1] > 2 else 1.0,
+            "mauchly_W": mw, "mauchly_chi2": mchi, "mauchly_p": mp,
             "eps_gg": gg, "p_gg": float(stats.f.sf(F, df1 * gg, df2 * gg)),
             "eps_hf": hf, "p_hf": float(stats.f.sf(F, df1 * hf, df2 * hf)),
             "n_subjects": int(w.shape[0]), "levels": [str(c) for c in w.columns]}
@@ -106,8 +109,9 @@ def tukey_within(means: dict[str, float], mse: float, n: int, df: int) -> list[d
     for a, b in itertools.combinations(means, 2):
         d = means[a] - means[b]
         q = abs(d) / math.sqrt(mse / n)
-        out.append({"a": a, "b": b, "diff": d, "q": q,
-                    "p_tukey": float(stats.studentized_range.sf(q, k, df))})
+        with np.errstate(under="ignore"):  # scipy's integration underflows harmlessly
+            p = float(stats.studentized_range.sf(q, k, df))
+        out.append({"a": a, "b": b, "diff": d, "q": q, "p_tukey": p})
     return out
 
 
