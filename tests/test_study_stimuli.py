@@ -1,0 +1,163 @@
+"""Configurations, the TOML spec and ``luxel study stimuli``: real bakes and renders (tiny),
+the manifest, resume after an interruption, and a changed spec redoing only what changed."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from luxel.study import configs as C
+from luxel.study import load_spec, make_stimuli
+from luxel.study.configs import StudyError
+from luxel.study.stimuli import file_sha256, load_manifest
+
+SPEC = """
+[study]
+name = "t"
+size = [24, 20]
+seed = 3
+
+[[configuration]]
+name = "hollow"
+generator = "hollow_cube"
+
+[[configuration]]
+name = "hollow+2"
+generator = "insert"
+base = "hollow"
+k = 2
+seed = 5
+
+[[view]]
+name = "v"
+
+[[light]]
+name = "l"
+
+[[shading]]
+name = "LS"
+kind = "phong-shadows"
+
+[[shading]]
+name = "AO"
+kind = "plt"
+model = "ao"
+resolution = 4
+samples = 8
+
+[[pair]]
+name = "p"
+a = "hollow"
+b = "hollow+2"
+
+[pilot]
+shadings = ["LS"]
+
+[main]
+shadings = ["LS", "AO"]
+"""
+
+
+def test_the_papers_models():
+    full, hollow = C.cube(), C.hollow_cube()
+    assert len(full) == 64 and len(hollow) == 56
+    assert full.radius == 20.0  # table-tennis balls: 40 mm
+    assert C.min_gap(full.positions, 20.0) == pytest.approx(0.0)  # touching
+    assert np.abs(hollow.positions).max() == 60.0
+    assert not (np.abs(hollow.positions) < 40).all(axis=1).any()  # the centre 8 are gone
+
+
+@pytest.mark.parametrize("make", [lambda b: C.insert(b, 8, seed=1),
+                                  lambda b: C.insert(b, 15, seed=2, region="outside"),
+                                  lambda b: C.remove(b, 5, seed=3),
+                                  lambda b: C.displace(b, 4, 6.0, seed=4)])
+def test_variants_never_overlap_and_are_seeded(make):
+    base = C.hollow_cube()
+    a, b = make(base), make(base)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    assert C.min_gap(a.positions, a.radius) >= -1e-9 * a.radius
+
+
+def test_insert_fills_the_hollow_first_and_refuses_too_many():
+    v = C.insert(C.hollow_cube(), 8, seed=0)
+    assert len(v) == 64
+    assert sorted(map(tuple, v.positions)) == sorted(map(tuple, C.cube().positions))
+    with pytest.raises(StudyError, match="free sites"):
+        C.insert(C.cube(), 1)  # the full cube has no hollow
+
+
+def test_spec_errors_name_the_file_and_key(tmp_path):
+    p = tmp_path / "bad.toml"
+    for text, msg in [("[study]\nsize = 3", "study.size"),
+                      ("x = [", "not valid TOML"),
+                      (SPEC.replace('kind = "plt"', 'kind = "raytrace"'), "kind must be one of"),
+                      (SPEC.replace('b = "hollow+2"', 'b = "nope"'), "pair 'p': b = 'nope'"),
+                      (SPEC.replace("k = 2", "k = 9"), "configuration 'hollow\\+2'"),
+                      (SPEC.replace('shadings = ["LS", "AO"]', 'shadings = ["XX"]'),
+                       "unknown shading 'XX'")]:
+        p.write_text(text)
+        with pytest.raises(StudyError, match=msg) as e:
+            load_spec(p)
+        assert str(p) in str(e.value)
+
+
+@pytest.mark.slow
+def test_stimuli_manifest_resume_and_change(tmp_path):
+    spec_path = tmp_path / "s.toml"
+    spec_path.write_text(SPEC)
+    out = tmp_path / "study"
+
+    class Stop(Exception):
+        pass
+
+    made = []
+
+    def interrupt(job):
+        made.append(job.key)
+        if len(made) == 2:
+            raise Stop
+
+    with pytest.raises(Stop):
+        make_stimuli(load_spec(spec_path), out, progress=False, on_image=interrupt)
+    with pytest.raises(StudyError, match="not complete"):
+        load_manifest(out)
+    again = []
+    m = make_stimuli(load_spec(spec_path), out, progress=False,
+                     on_image=lambda j: again.append(j.key))
+    assert len(m["images"]) == 4 and len(again) == 2 and not set(again) & set(made)
+    assert m["luxel_version"] and m["complete"] and len(m["bakes"]) == 2
+    for k, rec in m["images"].items():
+        f = out / rec["file"]
+        assert file_sha256(f) == rec["sha256"]
+        im = Image.open(f)
+        assert im.size == (24, 20) and im.mode == "RGB"
+        assert rec["params"]["shading"]["kind"] in ("phong-shadows", "plt")
+    assert set(m["stimuli"]) == {f"{c}|v|l|{s}" for c in ("hollow", "hollow+2")
+                                 for s in ("LS", "AO")}
+    # Under LS the inserted balls are hidden inside the shell: the pair is imperceptible
+    ls = [np.asarray(Image.open(out / "images" / f"{m['stimuli'][f'{c}|v|l|LS']}.png"))
+          for c in ("hollow", "hollow+2")]
+    assert (ls[0] == ls[1]).all()
+    # nothing to do the second time
+    none = []
+    make_stimuli(load_spec(spec_path), out, progress=False, on_image=lambda j: none.append(j))
+    assert none == []
+    # a changed AO sample count redoes exactly the two AO images
+    spec_path.write_text(SPEC.replace("samples = 8", "samples = 12"))
+    redo = []
+    m2 = make_stimuli(load_spec(spec_path), out, progress=False,
+                      on_image=lambda j: redo.append(j.shading.name))
+    assert sorted(redo) == ["AO", "AO"]
+    assert {k for k in m2["images"] if m2["images"][k]["shading"] == "LS"} == \
+        {k for k in m["images"] if m["images"][k]["shading"] == "LS"}
+    # a damaged image is redone
+    k = next(iter(m2["images"]))
+    (out / m2["images"][k]["file"]).write_bytes(b"broken")
+    fix = []
+    make_stimuli(load_spec(spec_path), out, progress=False, on_image=lambda j: fix.append(j.key))
+    assert fix == [k]
+    json.loads((out / "manifest.json").read_text())
