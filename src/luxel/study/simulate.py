@@ -4,11 +4,14 @@ Each participant is a thread with its own seeded generator. In the main experime
 answers correctly with probability ``p_correct[shading]`` (on the logit scale shifted by a
 per-participant normal offset of sd ``sd_logit``); in the pilot it answers "same" to a
 different pair with probability ``p_same[shading]``. Response times are log-normal
-(median ``rt_median_ms``). The analysis must then recover the known effect.
+(median ``rt_median_ms``). Each decision's random numbers are keyed by the participant's
+seed and the image pair, so a simulation is reproducible whatever order and sides the
+server drew. The analysis must then recover the known effect.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import threading
@@ -76,16 +79,25 @@ def participant(base: str, experiment: str, pid: str, seed: int, p_correct: dict
             break
         t = nxt["trial"]
         sh, target = truth[(t["left"], t["right"])]
+        u, z = _keyed(seed, t["left"], t["right"])
         if experiment == "main":
-            p = _shift(p_correct.get(sh, 0.5), offset)
-            ans = target if rng.random() < p else ("right" if target == "left" else "left")
+            ok = u < _shift(p_correct.get(sh, 0.5), offset)
+            ans = target if ok else ("right" if target == "left" else "left")
         else:
-            ans = "same" if rng.random() < _shift(p_same.get(sh, 0.5), offset) else "different"
-        rt = float(rt_median_ms * math.exp(rng.normal(0.0, 0.4)))
+            ans = "same" if u < _shift(p_same.get(sh, 0.5), offset) else "different"
+        rt = float(rt_median_ms * math.exp(0.4 * z))
         _ok(*c.call("POST", f"/api/sessions/{sid}/answers",
                     {"trial": t["id"], "answer": ans, "rt_ms": rt}), "answer")
         acked[t["id"]] = ans
     return {"session": sid, "participant_id": pid, "answers": acked}
+
+
+def _keyed(seed: int, a: str, b: str) -> tuple[float, float]:
+    """A uniform in [0, 1) and a standard normal keyed by the participant's seed and the
+    image pair (not by the order or sides the server chose): answers are reproducible."""
+    k = hashlib.sha256(f"{seed}|{min(a, b)}|{max(a, b)}".encode()).digest()
+    g = np.random.default_rng(list(k[:16]))
+    return float(g.random()), float(g.normal())
 
 
 def _shift(p: float, offset: float) -> float:
