@@ -43,7 +43,9 @@ class Light:
 class Shading:
     """A shading model: ``kind`` (one of :data:`SHADING_KINDS`); ``model`` "ao"/"di" for
     ``plt``; ``params`` the model's parameters (AO ``max_distance``; DI ``bounces``,
-    ``albedo``, ``sky``, ``sun``), bake ``resolution``/``samples``, reference ``samples``."""
+    ``albedo``, ``sky``, ``sun``; Phong ``ambient``, ``diffuse``, ``specular``,
+    ``shininess``; any: ``exposure``, the factor on linear values before sRGB), bake
+    ``resolution``/``samples``, reference ``samples`` per pixel."""
 
     name: str
     kind: str

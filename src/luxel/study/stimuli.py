@@ -173,7 +173,11 @@ def render_job(spec: Spec, cfg: Config, job: Job, study_dir: Path, manifest: dic
     cam = camera_for(cfg, job.view, spec.width, spec.height)
     if job.role == "reference" and job.params["orbit"][1] > 1:
         cam = cam.orbit(job.params["orbit"][1])[job.frame]
-    kw: dict[str, Any] = {"colors": spec.color, "background": spec.background}
+    # The PNG is written at the shading's exposure; the background is divided by it here
+    # so that it comes out as given.
+    exposure = float(sh.params.get("exposure", 1.0))
+    kw: dict[str, Any] = {"colors": spec.color,
+                          "background": tuple(b / exposure for b in spec.background)}
     if sh.kind in ("phong", "phong-shadows"):
         kw["phong"] = luxel.Phong(light=job.light.direction, light_space="world",
                                   **{k: v for k, v in sh.params.items()
@@ -273,7 +277,7 @@ def make_stimuli(spec: Spec, study_dir: str | Path, progress: bool = True,
         t0 = time.perf_counter()
         img = render_job(spec, cfg, j, d, manifest)
         f = d / "images" / f"{j.key}.png"
-        luxel.write_png(f, img)
+        luxel.write_png(f, img, exposure=float(j.shading.params.get("exposure", 1.0)))
         manifest["images"][j.key] = {
             "file": f"images/{j.key}.png", "sha256": file_sha256(f), "config": j.config,
             "view": j.view.name, "light": j.light.name, "shading": j.shading.name,
