@@ -161,3 +161,59 @@ def test_stimuli_manifest_resume_and_change(tmp_path):
     make_stimuli(load_spec(spec_path), out, progress=False, on_image=lambda j: fix.append(j.key))
     assert fix == [k]
     json.loads((out / "manifest.json").read_text())
+
+
+def test_diff_stats():
+    from luxel.study.pairs import diff_stats
+
+    a = np.full((16, 16, 3), 200, np.uint8)
+    b = a.copy()
+    s = diff_stats(a, b)
+    assert s["max"] == 0 and s["pixels"] == 0 and s["rmse"] == 0 and abs(s["dssim"]) < 1e-12
+    b[3, 4] = (200, 190, 200)
+    s = diff_stats(a, b)
+    assert s["max"] == 10 and s["pixels"] == 1
+    assert s["rmse"] == pytest.approx(np.sqrt(100 / (16 * 16 * 3)))
+
+
+@pytest.mark.slow
+def test_pairs_search_finds_pairs_hidden_by_the_baseline(tmp_path):
+    from luxel.cli import main
+
+    spec_path = tmp_path / "s.toml"
+    spec_path.write_text(SPEC + """
+[search]
+base = "hollow"
+generator = "insert"
+k = [1, 8]
+candidates = 6
+views = 2
+lights = 1
+baseline = "LS"
+test = ["AO"]
+choose = 2
+seed = 1
+""")
+    out = tmp_path / "pairs"
+    assert main(["study", "pairs", str(spec_path), "-o", str(out), "-q"]) == 0
+    res = json.loads((out / "pairs.json").read_text())
+    assert res["evaluated"] == 6 and res["metric"] == "identical"
+    for r in res["candidates"]:
+        if r.get("imperceptible"):
+            assert r["stats"]["LS"]["max"] == 0 and "AO" in r["stats"]
+        elif "stats" in r:
+            assert r["stats"]["LS"]["max"] > 0 and "AO" not in r["stats"]
+    chosen = [r for r in res["candidates"] if r["chosen"]]
+    assert len(chosen) == min(2, res["imperceptible"])
+    scores = [r["score"] for r in chosen]
+    assert scores == sorted(scores, reverse=True)
+    assert Image.open(out / "contact_sheet.png").size[0] >= 24
+    snippet = (out / "pairs.toml").read_text()
+    assert snippet.count("[[pair]]") == len(chosen)
+    # the snippet is valid spec TOML that builds the same variants
+    spec2 = tmp_path / "s2.toml"
+    spec2.write_text(SPEC + snippet)
+    s2 = load_spec(spec2)
+    for r in chosen:
+        cfg = s2.config(f"hollow~c{r['candidate']}")
+        assert len(cfg) == 56 + r["k"]

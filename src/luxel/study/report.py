@@ -121,6 +121,11 @@ def _plots(res: dict[str, Any], df, out: Path) -> list[str]:
     ax.boxplot(data, showfliers=True)
     ax.set_xticks(x + 1, order)
     ax.set_yscale("log")
+    from matplotlib.ticker import FuncFormatter
+
+    fmt = FuncFormatter(lambda v, _: f"{v:g}")
+    ax.yaxis.set_major_formatter(fmt)
+    ax.yaxis.set_minor_formatter(fmt)
     ax.set_ylabel("response time, s (log scale)")
     ax.set_title("Main experiment: response times")
     fig.tight_layout()
