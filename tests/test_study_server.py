@@ -110,6 +110,8 @@ def test_a_participant_completes_main_and_the_export_holds_the_answers(server):
     st, s = raw(server, "GET", "/admin/status", None, {"Authorization": f"Bearer {ADMIN}"})
     assert st == 200 and s["experiments"]["main"] == {"sessions": 1, "consented": 1,
                                                        "completed": 1, "answers": 18}
+    st, page = raw(server, "GET", f"/admin/status?token={ADMIN}", None, {"Accept": "text/html"})
+    assert st == 200 and "<td>main</td><td>1</td><td>1</td><td>1</td><td>18</td>" in page["raw"]
 
 
 def test_every_bad_request_is_refused_and_stores_nothing(server):

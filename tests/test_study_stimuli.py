@@ -203,8 +203,9 @@ seed = 1
             assert r["stats"]["LS"]["max"] == 0 and "AO" in r["stats"]
         elif "stats" in r:
             assert r["stats"]["LS"]["max"] > 0 and "AO" not in r["stats"]
-    chosen = [r for r in res["candidates"] if r["chosen"]]
-    assert len(chosen) == min(2, res["imperceptible"])
+    by_id = {r["candidate"]: r for r in res["candidates"]}
+    chosen = [by_id[i] for i in res["chosen"]]  # best first
+    assert all(r["chosen"] for r in chosen) and len(chosen) == min(2, res["imperceptible"])
     scores = [r["score"] for r in chosen]
     assert scores == sorted(scores, reverse=True)
     assert Image.open(out / "contact_sheet.png").size[0] >= 24
@@ -217,3 +218,41 @@ seed = 1
     for r in chosen:
         cfg = s2.config(f"hollow~c{r['candidate']}")
         assert len(cfg) == 56 + r["k"]
+
+
+def test_a_configuration_from_a_file(tmp_path):
+    pos = C.hollow_cube(radius=1.0).positions[:10]
+    np.savez(tmp_path / "c.npz", positions=pos, radii=np.full(10, 1.0))
+    c = C.from_file(str(tmp_path / "c.npz"))
+    assert len(c) == 10 and c.radius == 1.0
+    np.testing.assert_allclose(c.positions, pos)
+    np.savez(tmp_path / "d.npz", positions=pos, radii=np.linspace(1, 2, 10))
+    with pytest.raises(StudyError, match="equal radii"):
+        C.from_file(str(tmp_path / "d.npz"))
+    assert len(C.from_file(str(tmp_path / "d.npz"), radius=0.5)) == 10
+
+
+@pytest.mark.slow
+def test_photographs_as_the_reference(tmp_path):
+    from luxel.study.server import Study, StudyServer
+    from luxel.study.simulate import Client
+
+    Image.new("RGB", (8, 6), (10, 200, 30)).save(tmp_path / "photo.jpg")
+    np.savez(tmp_path / "model.npz", positions=C.hollow_cube().positions, radii=20.0)
+    spec = SPEC.replace('generator = "hollow_cube"', 'file = "model.npz"').replace(
+        '[main]\nshadings = ["LS", "AO"]',
+        '[main]\nshadings = ["LS"]\nreference = { kind = "files", files = { hollow = ["photo.jpg"] } }')
+    (tmp_path / "s.toml").write_text(spec.replace("[pilot]\nshadings = [\"LS\"]\n", ""))
+    m = make_stimuli(load_spec(tmp_path / "s.toml"), tmp_path / "st", progress=False)
+    assert len(m["images"]) == 2 and list(m["reference_files"]) == ["hollow"]
+    with StudyServer(Study(tmp_path / "st")) as srv:
+        c = Client(srv.url)
+        s = c.call("POST", "/api/sessions", {"experiment": "main"})[1]
+        c.token = s["token"]
+        c.call("POST", f"/api/sessions/{s['session']}/consent", {"consent": True})
+        ref = c.call("GET", f"/api/sessions/{s['session']}/trial")[1]["trial"]["reference"]
+        assert ref["kind"] == "files" and len(ref["images"]) == 1
+        import urllib.request
+
+        with urllib.request.urlopen(srv.url + ref["images"][0]) as f:
+            assert f.read() == (tmp_path / "photo.jpg").read_bytes()

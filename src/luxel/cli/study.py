@@ -92,20 +92,6 @@ def _probs(text: str, what: str) -> dict[str, float]:
     return out
 
 
-def _admin_token(study_dir: Path, given: str | None) -> str:
-    if given:
-        return given
-    import os
-    import secrets
-
-    p = study_dir / "admin_token"
-    if not p.exists():
-        fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        with os.fdopen(fd, "w") as f:
-            f.write(secrets.token_urlsafe(24) + "\n")
-    return p.read_text().strip()
-
-
 def run(args: argparse.Namespace) -> int:
     """Dispatch to the study step; returns the exit status."""
     cmd = args.study_command
@@ -123,12 +109,12 @@ def run(args: argparse.Namespace) -> int:
               f"{res['table']}")
         return 0
     if cmd == "serve":
-        from ..study.server import Study, StudyServer
+        from ..study.server import Study, StudyServer, admin_token
 
         if not 0 <= args.port <= 65535:
             raise UsageError(f"--port must be in 0..65535, got {args.port}")
         d = Path(args.study_dir)
-        study = Study(d, args.db, _admin_token(d, args.admin_token))
+        study = Study(d, args.db, admin_token(d, args.admin_token))
         srv = StudyServer(study, args.host, args.port, args.allowed_host)
         print(f"luxel study serve: {srv.url}/?experiment=... ; admin: {srv.url}/admin/status "
               f"(token in {d / 'admin_token'} or --admin-token); Ctrl-C to stop", flush=True)
@@ -157,7 +143,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"luxel study simulate: {len(res)} participants, {n} answers acknowledged")
         return 0
     if cmd == "analyze":
-        res = _analyze(args)
+        from ..study.analysis import analyze_path
+
+        if Path(args.data).is_file() and not (args.subject and args.within and args.dv):
+            raise UsageError("analyzing a CSV needs --subject, --within and --dv")
+        res = analyze_path(args.data, args.experiment, args.db, args.subject, args.within,
+                           args.dv)
         if args.json:
             json.dump(res, sys.stdout, indent=1, default=_jsonable)
             print()
@@ -173,27 +164,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"luxel study report: {out}")
         return 0
     raise UsageError(f"unknown study step {cmd!r}")
-
-
-def _analyze(args: argparse.Namespace) -> dict:
-    p = Path(args.data)
-    if p.is_dir():
-        from ..study.analysis import analyze_main, analyze_pilot, answers_frame
-        from ..study.stimuli import load_manifest
-
-        m = load_manifest(p)
-        exp = args.experiment or ("main" if "main" in m["experiments"] else "pilot")
-        df = answers_frame(p, args.db)
-        return analyze_main(df, m) if exp == "main" else analyze_pilot(df)
-    if not (args.subject and args.within and args.dv):
-        raise UsageError("analyzing a CSV needs --subject, --within and --dv")
-    import pandas as pd
-
-    from ..study.stats import analyze_table
-
-    if not p.is_file():
-        raise UsageError(f"{p}: no such file or study directory")
-    return analyze_table(pd.read_csv(p), args.subject, args.within, args.dv)
 
 
 def _jsonable(o: object) -> object:

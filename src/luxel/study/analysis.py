@@ -152,3 +152,26 @@ def analyze_pilot(df) -> dict[str, Any]:
             "attention": {s: float(u["correct"].mean())
                           for s, u in df[(df["experiment"] == "pilot") &
                                          (df["kind"] == "attention")].groupby("session")}}
+
+
+def analyze_path(data: str | Path, experiment: str | None = None, url: str | None = None,
+                 subject: str | None = None, within: str | None = None,
+                 dv: str | None = None) -> dict[str, Any]:
+    """``luxel study analyze``: a study directory (its database; ``experiment`` default
+    main when it has one) or a long-format CSV with the ``subject``, ``within`` and ``dv``
+    columns."""
+    p = Path(data)
+    if p.is_dir():
+        from .stimuli import load_manifest
+
+        m = load_manifest(p)
+        exp = experiment or ("main" if "main" in m["experiments"] else "pilot")
+        df = answers_frame(p, url)
+        return analyze_main(df, m) if exp == "main" else analyze_pilot(df)
+    if not p.is_file():
+        raise StudyError(f"{p}: no such file or study directory")
+    if not (subject and within and dv):
+        raise StudyError(f"{p}: analyzing a table needs subject, within and dv columns")
+    import pandas as pd
+
+    return stats.analyze_table(pd.read_csv(p), subject, within, dv)

@@ -94,8 +94,20 @@ def make_app(study: Study, allowed_hosts: list[str] | None = None) -> Starlette:
         from . import db
 
         out = await run_in_threadpool(db.status, study.engine)
-        return JSONResponse({"study": study.manifest["study"]["name"], "experiments": out},
-                            headers=_HEADERS)
+        name = study.manifest["study"]["name"]
+        if "text/html" in request.headers.get("accept", ""):  # a browser: a small page
+            import html
+
+            rows = "".join(f"<tr><td>{html.escape(e)}</td>" + "".join(
+                f"<td>{v[k]}</td>" for k in ("sessions", "consented", "completed", "answers"))
+                + "</tr>" for e, v in out.items())
+            tok = html.escape(_admin_token(request) or "", quote=True)
+            page = (f"<!doctype html><meta charset=utf-8><title>{html.escape(name)}: status"
+                    f"</title><h1>{html.escape(name)}</h1><table border=1 cellpadding=4><tr>"
+                    "<th>experiment<th>sessions<th>consented<th>completed<th>answers</tr>"
+                    f"{rows}</table><p><a href='/admin/export.csv?token={tok}'>answers.csv</a>")
+            return Response(page, media_type="text/html", headers=_HEADERS)
+        return JSONResponse({"study": name, "experiments": out}, headers=_HEADERS)
 
     async def admin_export(request: Request) -> Response:
         study.check_admin(_admin_token(request))

@@ -223,6 +223,20 @@ class Study:
                                 for n, e in m["experiments"].items()}}
 
 
+def admin_token(study_dir: str | Path, given: str | None = None) -> str:
+    """``given``, else the token in ``STUDY_DIR/admin_token`` (created once, mode 600)."""
+    if given:
+        return given
+    import os
+
+    p = Path(study_dir) / "admin_token"
+    if not p.exists():
+        fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(secrets.token_urlsafe(24) + "\n")
+    return p.read_text().strip()
+
+
 def free_socket(host: str, port: int) -> socket.socket:
     """A bound TCP socket on ``host:port`` (0: any free port)."""
     fam = socket.AF_INET6 if ":" in host else socket.AF_INET
