@@ -59,7 +59,12 @@ class Cluster:
 
     def _run(self, *cmd: str) -> None:
         pre = ["runuser", "-u", "postgres", "--"] if os.geteuid() == 0 else []
-        subprocess.run(pre + list(cmd), check=True, capture_output=True, cwd="/")
+        r = subprocess.run(pre + list(cmd), capture_output=True, text=True, cwd="/")
+        if r.returncode != 0:
+            log = self.root / "log"
+            tail = log.read_text()[-2000:] if log.exists() else ""
+            raise RuntimeError(f"{' '.join(cmd)} failed ({r.returncode}): {r.stdout}{r.stderr}"
+                               f"\n-- server log --\n{tail}")
 
     def __enter__(self) -> "Cluster":
         self.root.mkdir(parents=True, exist_ok=True)
@@ -91,7 +96,11 @@ class Cluster:
 
     def __exit__(self, *exc: object) -> None:
         try:
-            self._run(_bin("pg_ctl"), "-D", str(self.data), "-m", "immediate", "-w", "stop")
+            self._run(_bin("pg_ctl"), "-D", str(self.data), "-m", "immediate", "-w", "-t", "120",
+                      "stop")
+        except RuntimeError:
+            if (self.data / "postmaster.pid").exists():  # still running: a real failure
+                raise
         finally:
             time.sleep(0.1)
             shutil.rmtree(self.root, ignore_errors=True)

@@ -13,7 +13,7 @@ pytest.importorskip("pingouin", reason="luxel[study] is not installed")
 from luxel.cli import main  # noqa: E402
 from luxel.study.analysis import analyze_main, analyze_pilot, answers_frame  # noqa: E402
 from luxel.study.server import Study, StudyServer  # noqa: E402
-from luxel.study.simulate import simulate  # noqa: E402
+from luxel.study.simulate import Client, simulate  # noqa: E402
 
 from .study_helpers import fake_study  # noqa: E402
 
@@ -28,6 +28,16 @@ def study(tmp_path_factory):
     with StudyServer(Study(d)) as srv:
         simulate(srv.url, m, "main", 16, p_correct=TRUE, seed=7)
         simulate(srv.url, m, "pilot", 8, p_same={"LS": 0.8}, seed=8)
+        # one participant stops after the 3 practice trials and 2 test trials
+        c = Client(srv.url)
+        s = c.call("POST", "/api/sessions", {"experiment": "main", "participant_id": "quit"})[1]
+        c.token = s["token"]
+        c.call("POST", f"/api/sessions/{s['session']}/consent", {"consent": True})
+        for _ in range(5):
+            t = c.call("GET", f"/api/sessions/{s['session']}/trial")[1]["trial"]
+            c.call("POST", f"/api/sessions/{s['session']}/answers",
+                   {"trial": t["id"], "answer": "left", "rt_ms": 900})
+    m["quitter"] = s["session"]
     return d, m
 
 
@@ -35,6 +45,7 @@ def test_the_known_effect_is_recovered(study):
     d, m = study
     r = analyze_main(answers_frame(d), m)
     assert r["participants"] == 16 and r["shadings"] == ["LS", "AO", "DI"]
+    assert r["excluded_incomplete"] == [m["quitter"]]  # incomplete: left out of the ANOVA
     for s, p in TRUE.items():
         ds = r["descriptives"][s]
         assert ds["n"] == 16

@@ -93,6 +93,13 @@ def analyze_main(df, manifest: dict | None = None) -> dict[str, Any]:
     order = list(manifest["experiments"]["main"]["shadings"]) if manifest else \
         list(dict.fromkeys(test["shading"]))
     order = [s for s in order if s in set(test["shading"])]
+    # Repeated measures need every participant under every shading: a session that stopped
+    # before reaching one is left out, and listed.
+    have = test.groupby("session")["shading"].agg(lambda x: set(x) >= set(order))
+    excluded = sorted(have.index[~have])
+    test = test[test["session"].isin(have.index[have])]
+    if test["session"].nunique() < 2:
+        raise StudyError("fewer than 2 participants have answered under every shading")
     g = test.groupby(["session", "shading"])["correct"]
     cell = g.agg(["sum", "count"]).reset_index()
     cell["proportion"] = cell["sum"] / cell["count"]
@@ -102,6 +109,7 @@ def analyze_main(df, manifest: dict | None = None) -> dict[str, Any]:
            for r in cell.itertuples()]
     out: dict[str, Any] = {"experiment": "main", "shadings": order,
                            "participants": int(test["session"].nunique()),
+                           "excluded_incomplete": excluded,
                            "proportion_correct": per,
                            "table1": table1(counts.dropna(), order)}
     out.update(stats.analyze_table(cell, "session", "shading", "proportion", order))

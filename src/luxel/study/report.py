@@ -34,7 +34,9 @@ def text_summary(res: dict[str, Any]) -> str:
                      f"{r['same']:.2f} | {'yes' if r['selected'] else 'no'} |")
         return "\n".join(L)
     if "table1" in res:
-        L.append(f"Main experiment: {res['participants']} participants.\n")
+        ex = res.get("excluded_incomplete") or []
+        L.append(f"Main experiment: {res['participants']} participants"
+                 + (f" ({len(ex)} incomplete sessions left out)" if ex else "") + ".\n")
         L.append("Table 1 (numbers correct per participant, as in the paper):\n")
         L.append("| shading | min/max | mean | sd | se |")
         L.append("|---|---|---|---|---|")
