@@ -12,15 +12,18 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import db, stats
 from .configs import StudyError
 
+if TYPE_CHECKING:
+    import pandas as pd
 
-def answers_frame(study_dir: str | Path, url: str | None = None):
+
+def answers_frame(study_dir: str | Path, url: str | None = None) -> "pd.DataFrame":
     """Every stored answer of a study directory as a pandas DataFrame (export columns)."""
     import pandas as pd
 
@@ -45,7 +48,7 @@ def dprime_2afc(hits: int, n_signal: int, false_alarms: int, n_noise: int) -> fl
     return float((norm.ppf(h) - norm.ppf(f)) / math.sqrt(2))
 
 
-def table1(counts, order: list[str]) -> list[dict[str, Any]]:
+def table1(counts: "pd.DataFrame", order: list[str]) -> list[dict[str, Any]]:
     """The paper's Table 1 from a participants x shadings table of numbers correct: per
     shading min, max, mean, sd (n - 1) and se = sd / sqrt(n)."""
     out = []
@@ -58,7 +61,7 @@ def table1(counts, order: list[str]) -> list[dict[str, Any]]:
     return out
 
 
-def mixed_model(test, order: list[str]) -> dict[str, Any]:
+def mixed_model(test: "pd.DataFrame", order: list[str]) -> dict[str, Any]:
     """correct ~ shading with random intercepts for participant and pair: statsmodels'
     ``BinomialBayesMixedGLM`` fitted by variational Bayes (posterior means and sds on the
     logit scale; the first shading is the baseline). Not a maximum-likelihood GLMM (lme4's
@@ -84,7 +87,7 @@ def mixed_model(test, order: list[str]) -> dict[str, Any]:
             "baseline": order[0], "fixed_effects": fe, "random_effects": vcs}
 
 
-def analyze_main(df, manifest: dict | None = None) -> dict[str, Any]:
+def analyze_main(df: "pd.DataFrame", manifest: dict | None = None) -> dict[str, Any]:
     """The main experiment's analysis (see the module docstring) of an answers DataFrame."""
     d = df[df["experiment"] == "main"]
     test = d[d["kind"] == "test"]
@@ -144,7 +147,7 @@ def _pid(d, session: str):
     return None if v is None or (isinstance(v, float) and math.isnan(v)) else v
 
 
-def analyze_pilot(df) -> dict[str, Any]:
+def analyze_pilot(df: "pd.DataFrame") -> dict[str, Any]:
     """Per image pair (pair, view, light, shading): answers, fraction "same", and whether
     more than half answered "same" (the paper's selection for the main experiment)."""
     d = df[(df["experiment"] == "pilot") & (df["kind"] == "test")]

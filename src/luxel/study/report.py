@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 def _f(x: Any, nd: int = 3) -> str:
@@ -86,7 +89,7 @@ def text_summary(res: dict[str, Any]) -> str:
     return "\n".join(L)
 
 
-def _plots(res: dict[str, Any], df, out: Path) -> list[str]:
+def _plots(res: dict[str, Any], df: "pd.DataFrame", out: Path) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")

@@ -17,14 +17,18 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .configs import StudyError
 
+if TYPE_CHECKING:
+    import pandas as pd
 
-def wide(data, subject: str, within: str, dv: str, order: list[str] | None = None):
+
+def wide(data: "pd.DataFrame", subject: str, within: str, dv: str,
+         order: list[str] | None = None) -> "pd.DataFrame":
     """Subjects x levels table (pandas), the mean of ``dv`` per cell, levels in ``order``
     (default: sorted); raises if a subject lacks a level (repeated measures need every
     cell)."""
@@ -44,7 +48,7 @@ def wide(data, subject: str, within: str, dv: str, order: list[str] | None = Non
     return w
 
 
-def descriptives(w) -> dict[str, dict[str, float]]:
+def descriptives(w: "pd.DataFrame") -> dict[str, dict[str, float]]:
     """Per level: n, mean, sd (n-1), se = sd / sqrt(n), min, max, and the 95% t interval
     of the mean (ci_lo, ci_hi)."""
     from scipy import stats
@@ -62,7 +66,7 @@ def descriptives(w) -> dict[str, dict[str, float]]:
     return out
 
 
-def rm_anova(data, subject: str, within: str, dv: str,
+def rm_anova(data: "pd.DataFrame", subject: str, within: str, dv: str,
              order: list[str] | None = None) -> dict[str, Any]:
     """One-way repeated-measures ANOVA of ``dv`` over ``within`` (cell means per subject).
 
@@ -115,7 +119,7 @@ def tukey_within(means: dict[str, float], mse: float, n: int, df: int) -> list[d
     return out
 
 
-def posthoc(data, subject: str, within: str, dv: str,
+def posthoc(data: "pd.DataFrame", subject: str, within: str, dv: str,
             order: list[str] | None = None) -> list[dict[str, Any]]:
     """Every pair of levels: diff (mean a - mean b), Tukey q and p_tukey (within-subject
     MSE), paired t, df, p_unc, p_holm, p_bonf, and Cohen's d_z = mean diff / sd diff."""
@@ -141,7 +145,7 @@ def posthoc(data, subject: str, within: str, dv: str,
     return rows
 
 
-def analyze_table(data, subject: str, within: str, dv: str,
+def analyze_table(data: "pd.DataFrame", subject: str, within: str, dv: str,
                   order: list[str] | None = None) -> dict[str, Any]:
     """descriptives, anova and posthoc of a long table (see the module docstring); levels
     in ``order`` (default sorted)."""
