@@ -17,7 +17,8 @@ from luxel.study.spec import MAIN_Q, PILOT_Q
 
 
 def fake_study(path: Path, n_pairs: int = 6, shadings=("LS", "AO", "DI"), practice: int = 1,
-               attention: int = 1, pilot: bool = True, completion_url: str = "") -> Path:
+               attention: int = 1, pilot: bool = True, completion_url: str = "",
+               reference_video: bool = False) -> Path:
     path.mkdir(parents=True, exist_ok=True)
     (path / "images").mkdir(exist_ok=True)
     pairs = {}
@@ -55,5 +56,17 @@ def fake_study(path: Path, n_pairs: int = 6, shadings=("LS", "AO", "DI"), practi
          "pairs": pairs, "shadings": {s: {"name": s} for s in shadings},
          "views": {"v": {}}, "lights": {"l": {}}, "experiments": exps, "stimuli": stim,
          "references": {}, "images": images, "bakes": {}}
+    if reference_video:  # a 4-frame WebM for every true configuration
+        import imageio.v2 as iio
+        import numpy as np
+
+        (path / "reference").mkdir(exist_ok=True)
+        w = iio.get_writer(path / "reference" / "model.webm", fps=4, codec="libvpx",
+                           macro_block_size=8, ffmpeg_log_level="error")
+        for i in range(4):
+            w.append_data(np.full((32, 32, 3), 60 * i, np.uint8))
+        w.close()
+        exps["main"]["reference"] = {"kind": "files"}
+        m["reference_files"] = {p["a"]: ["reference/model.webm"] for p in pairs.values()}
     (path / "manifest.json").write_text(json.dumps(m))
     return path

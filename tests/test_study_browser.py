@@ -132,3 +132,19 @@ def test_main_by_clicking_with_a_closed_tab(server, browser, tmp_path):
     assert [r["kind"] for r in rows][:2] == ["practice", "practice"]
     assert len({r["session"] for r in rows}) == 1
     pg.close()
+
+
+def test_a_video_as_the_reference(browser, tmp_path):
+    d = fake_study(tmp_path / "v", n_pairs=1, shadings=("LS",), practice=0, attention=0,
+                   pilot=False, reference_video=True)
+    with StudyServer(Study(d)) as srv:
+        pg = open_page(browser, srv.url + "/?experiment=main&PROLIFIC_PID=V1")
+        consent_and_demographics(pg)
+        pg.wait_for_selector("#answers button:not([disabled])")
+        assert pg.locator("#ref-video").is_visible() and not pg.locator("#ref-img").is_visible()
+        assert pg.locator("#ref-video").get_attribute("src") == "/reference/model.webm"
+        pg.wait_for_function("document.getElementById('ref-video').readyState >= 1")
+        assert answer_trials(pg, lambda i, a: "left") == ["left"]
+        pg.wait_for_selector("#done:not([hidden])")
+        assert pg.errors == []
+        pg.close()

@@ -95,9 +95,13 @@ function showReference(ref) {
   clearInterval(refTimer);
   const box = $("reference");
   box.hidden = ref.kind === "none";
-  $("ref-img").hidden = !ref.images;
+  const video = ref.images && /\.(mp4|webm|ogv)$/i.test(ref.images[0]);
+  $("ref-img").hidden = !ref.images || video;
+  $("ref-video").hidden = !video;
   $("ref-label").textContent = ref.kind === "physical" ? `Compare with ${ref.label}.` : "";
-  if (ref.images) {
+  if (video) {
+    if ($("ref-video").getAttribute("src") !== ref.images[0]) $("ref-video").src = ref.images[0];
+  } else if (ref.images) {
     let k = 0;
     $("ref-img").src = ref.images[0];
     if (ref.images.length > 1) {
