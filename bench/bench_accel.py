@@ -27,7 +27,7 @@ from luxel import accel  # noqa: E402
 from luxel.accel import any_hit  # noqa: E402
 from luxel.config import max_threads, pjit, threads  # noqa: E402
 from luxel.rendering import Camera, Phong  # noqa: E402
-from luxel.rendering._phong_kernels import band_order, visibility_kernel  # noqa: E402
+from luxel.rendering._rays import band_order, visibility_kernel  # noqa: E402
 from luxel.scene import examples  # noqa: E402
 
 

@@ -32,7 +32,7 @@ from luxel.config import njit, pjit, threads  # noqa: E402
 from luxel.rendering import renderer_for  # noqa: E402
 from luxel.rendering._plt import _angles, _offsets_from_depth, plt_raw_kernel  # noqa: E402
 from luxel.rendering._raster import raster_visibility  # noqa: E402
-from luxel.rendering._phong_kernels import band_order  # noqa: E402
+from luxel.rendering._rays import band_order  # noqa: E402
 from luxel.rendering.plt import load_plts  # noqa: E402
 
 

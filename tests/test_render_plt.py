@@ -63,7 +63,7 @@ def test_fused_splat_and_lookup_equal_the_two_passes(threads):
     representation kind, and the ray-cast visibility gives the same picture."""
     from luxel.rendering import _plt, renderer_for
     from luxel.rendering._raster import raster_visibility
-    from luxel.rendering._phong_kernels import band_order
+    from luxel.rendering._rays import band_order
 
     scene = examples.cracked_block(9, 8, 7, seed=3)
     f = scene[0]

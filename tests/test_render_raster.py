@@ -200,6 +200,7 @@ def test_fused_phong_equals_the_two_passes(threads, shading):
     # render() splats and shades each band in one kernel (splat_phong): bit for bit the
     # image of raster_visibility then phong_kernel.
     from luxel.rendering import Phong, _phong_kernels, renderer_for
+    from luxel.rendering._rays import band_order
     from luxel.rendering._raster import raster_visibility
     from luxel.rendering.colors import resolve_colors
 
@@ -219,7 +220,7 @@ def test_fused_phong_equals_the_two_passes(threads, shading):
                               np.array([0.1, 0.2, 0.3]),
                               {"phong": _phong_kernels.SHADE_PHONG,
                                "phong-shadows": _phong_kernels.SHADE_PHONG_SHADOWS}[shading],
-                              params, ph.world_light(cam), _phong_kernels.band_order(75, threads), 4,
+                              params, ph.world_light(cam), band_order(75, threads), 4,
                               ref)
     assert np.array_equal(hits, h2)
     assert 0.2 < (hits >= 0).mean() < 0.9

@@ -9,7 +9,7 @@ import pytest
 import luxel
 from luxel.errors import RenderError
 from luxel.rendering import reference_T
-from luxel.rendering._phong_kernels import band_order
+from luxel.rendering._rays import band_order
 from luxel.rendering._raster import build_bricks, raster_visibility
 from luxel.scene import Frame, examples
 

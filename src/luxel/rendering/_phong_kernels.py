@@ -1,11 +1,8 @@
-"""The CPU ray caster, in two passes over the image.
+"""Phong shading kernels: the two-pass shader and the fused splat + Phong kernel.
 
-1. ``visibility_kernel``: one primary ray per sample, nearest sphere and distance
-   (``hits``, ``depth``). A tight loop that is only traversal.
-2. A shading kernel (``phong_kernel``) that turns (hits, depth) into colour, casting shadow
-   rays where asked. Later shading models (PLT lookup) reuse pass 1 unchanged.
-
-Splitting the passes measured 2x faster than shading inside the traversal loop (188 -> 91
+``phong_kernel`` turns a visibility pass (``hits``, ``depth``: ``_rays.visibility_kernel``
+or ``_raster.raster_visibility``) into colour, casting shadow rays where asked. Splitting
+visibility and shading measured 2x faster than shading inside the traversal loop (188 -> 91
 ms per 1024x1024 frame, one thread, 0.5M spheres): the inlined shadow traversal no longer
 crowds the primary traversal's loop. Rows go to threads in interleaved bands so that both
 threads get a fair share of the expensive rows.
@@ -17,43 +14,16 @@ thread with the same row code (``_phong_rows``) while its hits and depths are in
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 
-from ..accel import closest_hit
 from ..config import njit, pjit
 from ._phong import phong
 from ._raster import _raster_band
-from ._rays import primary_dir, visible_point
+from ._rays import box_downsample, band_order, primary_dir, visibility_kernel, visible_point  # noqa: F401
 
 SHADE_PHONG = 0
 SHADE_PHONG_SHADOWS = 1
-
-
-def band_order(height: int, threads: int, band: int = 4) -> np.ndarray:
-    """(n_bands,) int64 band indices ordered so that numba's equal contiguous split of the
-    prange gives every thread every ``threads``-th band."""
-    nb = (height + band - 1) // band
-    return np.concatenate([np.arange(t, nb, threads) for t in range(threads)]).astype(np.int64)
-
-
-@pjit
-def visibility_kernel(acc, raster, bands, band, hits, depth):
-    """Fill ``hits`` (H, W) int32 (sphere index, -1 for none) and ``depth`` (H, W) float64
-    (distance from the eye along the unit ray) for the pixel-centre rays of an H x W raster."""
-    h, w = hits.shape
-    ex, ey, ez = raster[0], raster[1], raster[2]
-    for bi in numba.prange(bands.shape[0]):
-        b = bands[bi]
-        for row in range(b * band, min((b + 1) * band, h)):
-            v = 1.0 - 2.0 * (row + 0.5) / h
-            for col in range(w):
-                dx, dy, dz = primary_dir(raster, 2.0 * (col + 0.5) / w - 1.0, v)
-                i, t = closest_hit(acc, ex, ey, ez, dx, dy, dz, math.inf, -1)
-                hits[row, col] = i
-                depth[row, col] = t
 
 
 @njit(inline="always")
@@ -111,18 +81,3 @@ def splat_phong(b, raster, rect, near, bstart, items, order, band, hits, depth, 
         _raster_band(b, raster, rect, near, bstart, items, q, band, hits, depth, none)
         _phong_rows(acc, raster, hits, depth, colors, background, shading, params, light,
                     q * band, min((q + 1) * band, h), image)
-
-
-@pjit
-def box_downsample(src, ss, out):
-    """Average ss x ss blocks of ``src`` (H*ss, W*ss, 3) into ``out`` (H, W, 3)."""
-    h, w = out.shape[0], out.shape[1]
-    norm = 1.0 / (ss * ss)
-    for row in numba.prange(h):
-        for col in range(w):
-            for c in range(3):
-                acc = 0.0
-                for sy in range(ss):
-                    for sx in range(ss):
-                        acc += src[row * ss + sy, col * ss + sx, c]
-                out[row, col, c] = acc * norm

@@ -23,9 +23,10 @@ from ..config import get_threads, max_threads
 from ..config import threads as _threads
 from ..errors import RenderError
 from ..scene import Frame, Scene
-from ._phong_kernels import box_downsample
+from ._rays import box_downsample
 from ._raster import BAND as SPLAT_BAND
-from ._raster import Bricks, build_bricks, eye_inside, raster_visibility
+from ._bricks import Bricks, build_bricks, eye_inside
+from ._raster import raster_visibility
 from .camera import Camera
 from .colors import resolve_colors
 from .plt import PLTSource, load_plts, plt_source, resolve_rep
@@ -281,7 +282,7 @@ class Renderer:
                 if visibility == "raster":
                     raster_visibility(self.bricks, p.raster, hits, depth, nt)
                 else:
-                    from ._phong_kernels import visibility_kernel
+                    from ._rays import visibility_kernel
                     from .shadings import TWO_PASS_BAND
 
                     visibility_kernel(p.accel, p.raster, p.bands, TWO_PASS_BAND, hits, depth)

@@ -160,7 +160,7 @@ class Pass:
         """Band order of the two-pass kernels (bands of :data:`TWO_PASS_BAND` rows, interleaved
         over the threads)."""
         if self._bands is None:
-            from ._phong_kernels import band_order
+            from ._rays import band_order
 
             self._bands = band_order(self.hits.shape[0], self.threads, TWO_PASS_BAND)
         return self._bands
