@@ -57,7 +57,7 @@ def test_every_documented_dotted_path_works_after_a_bare_import():
 
 def _modules():
     for m in pkgutil.walk_packages(luxel.__path__, "luxel."):
-        if m.name.startswith(("luxel.cli", "luxel.study")):  # CLI modules: parser + run
+        if m.name.startswith("luxel.cli"):  # CLI modules: a parser and run()
             continue
         yield m.name, m.ispkg
 

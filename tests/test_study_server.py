@@ -21,7 +21,7 @@ sa = pytest.importorskip("sqlalchemy", reason="luxel[study] is not installed")
 
 from luxel.study import db  # noqa: E402
 from luxel.study.server import Study, StudyServer  # noqa: E402
-from luxel.study.simulate import Client, simulate  # noqa: E402
+from luxel.study.simulation import Client, simulate  # noqa: E402
 
 from .study_helpers import fake_study  # noqa: E402
 

@@ -13,7 +13,7 @@ pytest.importorskip("pingouin", reason="luxel[study] is not installed")
 from luxel.cli import main  # noqa: E402
 from luxel.study.analysis import analyze_main, analyze_pilot, answers_frame  # noqa: E402
 from luxel.study.server import Study, StudyServer  # noqa: E402
-from luxel.study.simulate import Client, simulate  # noqa: E402
+from luxel.study.simulation import Client, simulate  # noqa: E402
 
 from .study_helpers import fake_study  # noqa: E402
 

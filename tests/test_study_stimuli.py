@@ -235,7 +235,7 @@ def test_a_configuration_from_a_file(tmp_path):
 @pytest.mark.slow
 def test_photographs_as_the_reference(tmp_path):
     from luxel.study.server import Study, StudyServer
-    from luxel.study.simulate import Client
+    from luxel.study.simulation import Client
 
     Image.new("RGB", (8, 6), (10, 200, 30)).save(tmp_path / "photo.jpg")
     np.savez(tmp_path / "model.npz", positions=C.hollow_cube().positions, radii=20.0)

@@ -17,6 +17,8 @@ BakeError           invalid bake parameters or inputs
 StoreError          a missing, foreign, newer, corrupt or unwritable store
 CompressError       invalid input to a compression function
 ViewError           a request the viewer's data source cannot answer (+ HTTP status)
+StudyError          a study spec, configuration, database request or analysis input
+StudyHTTPError      a request the study server refuses (+ HTTP status and reason)
 ==================  ==============================================================
 """
 
@@ -93,3 +95,16 @@ class ViewError(LuxelError, ValueError):
     def __init__(self, message: str, status: int = 404) -> None:
         super().__init__(message)
         self.status = status
+
+
+class StudyError(LuxelError, ValueError):
+    """A study spec, configuration, database request or analysis input that cannot be used."""
+
+
+class StudyHTTPError(Exception):
+    """A request the study server refuses with ``status`` and a reason (answered as JSON; not
+    a LuxelError: it never reaches the command line)."""
+
+    def __init__(self, status: int, reason: str) -> None:
+        super().__init__(reason)
+        self.status, self.reason = status, reason

@@ -124,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
             pass
         return 0
     if cmd == "simulate":
-        from ..study.simulate import simulate
+        from ..study.simulation import simulate
         from ..study.stimuli import load_manifest
 
         if args.participants < 1:

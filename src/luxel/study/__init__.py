@@ -38,11 +38,16 @@ def __getattr__(name: str):  # the server, simulator and report import their hea
 
         return getattr(server, name)
     if name == "simulate":
-        from .simulate import simulate
+        from .simulation import simulate
 
         return simulate
     if name == "write_report":
         from .report import write_report
 
         return write_report
-    raise AttributeError(f"module 'luxel.study' has no attribute {name!r}")
+    return _submodule(name)
+
+
+from .._lazy import lazy_submodules as _lazy_submodules  # noqa: E402
+
+_submodule = _lazy_submodules(globals())

@@ -17,7 +17,8 @@ from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Route
 
-from .server import MAX_BODY, WEB, HTTPError, Study
+from ..errors import StudyHTTPError as HTTPError
+from .server import MAX_BODY, WEB, Study
 
 _WEB_FILES = {"study.js": "text/javascript", "study.css": "text/css"}
 _HEADERS = {"Cache-Control": "no-store", "X-Content-Type-Options": "nosniff"}

@@ -14,15 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import LuxelError
+from ..errors import StudyError
 
 #: Radius of a table-tennis ball, mm (40 mm diameter).
 BALL_RADIUS_MM = 20.0
 _EPS = 1e-9
-
-
-class StudyError(LuxelError, ValueError):
-    """A study spec, configuration, database request or analysis input that cannot be used."""
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,8 @@ from typing import Any
 import sqlalchemy as sa
 
 from . import db
-from .configs import StudyError
+from ..errors import StudyError
+from ..errors import StudyHTTPError as HTTPError
 from .design import ANSWERS, image_url, reference_urls, trial_list
 from .stimuli import load_manifest
 
@@ -30,14 +31,6 @@ MAX_BODY = 16 * 1024  # bytes; larger requests get 413
 LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
 DEMOGRAPHIC_FIELDS = ("sex", "age", "vision", "graphics_experience", "screen", "user_agent",
                       "language", "timezone")
-
-
-class HTTPError(Exception):
-    """A request refused with ``status`` and a reason."""
-
-    def __init__(self, status: int, reason: str) -> None:
-        super().__init__(reason)
-        self.status, self.reason = status, reason
 
 
 class Study:
