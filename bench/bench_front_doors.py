@@ -14,7 +14,10 @@ drift of a shared machine falls on all alike; fps = frames / the column's total 
 warm-up frame. The baseline is the prepared path: one :class:`luxel.rendering.Renderer`
 holding the frame's textures, rendering into a reused buffer. The documented calls are
 timed as users type them (a new image per call, no ``out=``) and, for the store call, also
-with ``out=``. The ratio column is fps / the baseline's fps; the target is >= 0.85.
+with ``out=``. The ratio column is fps / the baseline's fps; the target is >= 0.85. On
+luxel 0.2 (``PYTHONPATH`` at an older checkout) the same calls are timed against that
+version's prepared path (``plts=load_plts(...)``, a prebuilt acceleration structure), under
+the same row names.
 """
 
 from __future__ import annotations
@@ -36,9 +39,12 @@ import luxel  # noqa: E402
 
 def columns(st, rep_pca: str | None) -> dict:
     """name -> (callable(camera) rendering one image)."""
-    from luxel.baking import PLTs
+    try:
+        from luxel.baking import PLTs
+        from luxel.rendering import Renderer
+    except ImportError:  # luxel 0.2 (before the Renderer): its prepared path is the baseline
+        return _columns_02(st, rep_pca)
     from luxel.compress import load_rep
-    from luxel.rendering import Renderer
 
     f = st.scene[0]
     tex32 = st.plts(0)[0]
@@ -54,7 +60,7 @@ def columns(st, rep_pca: str | None) -> dict:
         return out
 
     cols = {
-        "Renderer(store).render(cam, 'plt', out=buf)  [baseline]":
+        "prepared: Renderer(store).render(cam, 'plt', out=buf)  [baseline]":
             lambda c: r.render(c, "plt", out=buf(c)),
         "luxel.render(store, cam, 'plt')": lambda c: luxel.render(st, c, "plt"),
         "luxel.render(store, cam, 'plt', out=buf)": lambda c: luxel.render(st, c, "plt",
@@ -69,17 +75,61 @@ def columns(st, rep_pca: str | None) -> dict:
     if rep_pca:
         pca = load_rep(st, 0, rep_pca)
         rp = Renderer(st)
-        cols[f"Renderer(store).render(cam, 'plt', plts='{rep_pca}', out=buf)  [pca baseline]"] = \
+        cols[f"prepared: Renderer(store).render(cam, 'plt', plts='{rep_pca}', out=buf)  [pca baseline]"] = \
             lambda c: rp.render(c, "plt", plts=rep_pca, out=buf(c))
         cols[f"luxel.render(store, cam, 'plt', plts='{rep_pca}')"] = \
             lambda c: luxel.render(st, c, "plt", plts=rep_pca)
         cols["luxel.render(frame, cam, 'plt', plts=PCA object)"] = \
             lambda c: luxel.render(f, c, "plt", plts=pca)
     rs = Renderer(st)
-    cols["Renderer(store).render(cam, 'phong-shadows', out=buf)  [phong baseline]"] = \
+    cols["prepared: Renderer(store).render(cam, 'phong-shadows', out=buf)  [phong baseline]"] = \
         lambda c: rs.render(c, "phong-shadows", out=buf(c))
     cols["luxel.render(store, cam, 'phong-shadows')"] = \
         lambda c: luxel.render(st, c, "phong-shadows")
+    return cols
+
+
+def _columns_02(st, rep_pca: str | None) -> dict:
+    """The same calls on luxel 0.2, whose prepared path was ``plts=load_plts(...)`` with a
+    prebuilt acceleration structure (what its CLI and benchmarks used)."""
+    import importlib
+
+    lr = importlib.import_module("luxel.render")
+    from luxel.bake import PLTs
+    from luxel.compress import load_rep
+
+    f = st.scene[0]
+    tex32 = st.plts(0)[0]
+    tex64 = tex32.astype(np.float64)
+    plts = PLTs(tex32, {"parametrization": "latlong"}, (0,))
+    src, acc = lr.load_plts(st, 0, "raw"), lr.accel_for(f)
+    out = {}
+
+    def buf(c):
+        return out.setdefault((c.height, c.width), np.empty((c.height, c.width, 3), np.float32))
+
+    cols = {
+        "prepared: Renderer(store).render(cam, 'plt', out=buf)  [baseline]":
+            lambda c: lr.render(f, c, "plt", plts=src, out=buf(c)),
+        "luxel.render(store, cam, 'plt')": lambda c: lr.render(st, c, "plt"),
+        "luxel.render(store, cam, 'plt', out=buf)": lambda c: lr.render(st, c, "plt", out=buf(c)),
+        "luxel.render(frame, cam, 'plt', plts=float32 array)":
+            lambda c: lr.render(f, c, "plt", plts=tex32),
+        "luxel.render(frame, cam, 'plt', plts=float64 array)":
+            lambda c: lr.render(f, c, "plt", plts=tex64),
+        "luxel.render(frame, cam, 'plt', plts=PLTs)": lambda c: lr.render(f, c, "plt", plts=plts),
+    }
+    if rep_pca:
+        psrc, pca = lr.load_plts(st, 0, rep_pca), load_rep(st, 0, rep_pca)
+        cols[f"prepared: Renderer(store).render(cam, 'plt', plts='{rep_pca}', out=buf)  [pca baseline]"] = \
+            lambda c: lr.render(f, c, "plt", plts=psrc, out=buf(c))
+        cols[f"luxel.render(store, cam, 'plt', plts='{rep_pca}')"] = \
+            lambda c: lr.render(st, c, "plt", plts=rep_pca)
+        cols["luxel.render(frame, cam, 'plt', plts=PCA object)"] = \
+            lambda c: lr.render(f, c, "plt", plts=pca)
+    cols["prepared: Renderer(store).render(cam, 'phong-shadows', out=buf)  [phong baseline]"] = \
+        lambda c: lr.render(f, c, "phong-shadows", accel=acc, out=buf(c))
+    cols["luxel.render(store, cam, 'phong-shadows')"] = lambda c: lr.render(st, c, "phong-shadows")
     return cols
 
 

@@ -51,7 +51,7 @@ def test_per_frame_state_is_built_once(baked, monkeypatch):
     st = luxel.open(baked)
     cams = _cam(st.scene[0]).orbit(4)
     for c in cams:
-        luxel.render(st, c, "plt")
+        luxel.render(luxel.open(baked), c, "plt")  # a store is known by its path
     # PLT shading after splatting traces no ray: the acceleration structure is never built.
     assert builds == [] and loads == [1]
     for c in cams:
@@ -108,3 +108,18 @@ def test_textures_for_another_frame_are_refused(baked):
     st = luxel.open(baked)
     with pytest.raises(luxel.errors.RenderError, match="for 3 particles"):
         Renderer(st).render(_cam(st.scene[0]), "plt", plts=np.zeros((3, 8, 8), np.float32))
+
+
+def test_a_store_made_again_at_the_same_path_is_another_store(tmp_path):
+    import shutil
+
+    p = tmp_path / "again.zarr"
+    for k, dims in enumerate(((6, 6, 4), (5, 7, 4))):
+        if p.exists():
+            shutil.rmtree(p)
+        st = ls.create(p, examples.cracked_block(*dims, seed=k))
+        bake_to_store(st, luxel.AmbientOcclusion(), 4, 2, 0, progress=False)
+        st = luxel.open(p)
+        assert len(renderer_for(st).frame) == st.frame_n(0)
+        img = luxel.render(st, _cam(st.scene[0]), "plt")
+        np.testing.assert_array_equal(img, Renderer(st).render(_cam(st.scene[0]), "plt"))

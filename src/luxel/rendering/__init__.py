@@ -14,9 +14,11 @@ in units of the sky radiance.
 
 from __future__ import annotations
 
+import os
 import threading
 import weakref
 from collections import OrderedDict
+from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -41,33 +43,44 @@ __all__ = ["Camera", "DiffResult", "PLTSource", "Pass", "Phong", "Renderer", "SH
 #: loop over views of one frame, or two frames alternating, builds nothing twice, while a
 #: long series keeps no more than this many frames' bricks and textures alive.
 RECENT = 4
-_RECENT: "OrderedDict[tuple[int, int], tuple[weakref.ref, Renderer]]" = OrderedDict()
+_RECENT: "OrderedDict[tuple, tuple[weakref.ref | None, Renderer]]" = OrderedDict()
 _RECENT_LOCK = threading.Lock()
 
 
 def renderer_for(data: "Scene | Frame | object", frame: int = 0) -> Renderer:
     """The :class:`Renderer` :func:`render` uses for ``frame`` of ``data`` (a Scene, Frame or
-    Store): one of the :data:`RECENT` kept, or a new one."""
+    Store): one of the :data:`RECENT` kept, or a new one.
+
+    A store is known by its path and the identity of its root ``zarr.json`` (a store made
+    again at the same path is another store), not by the Store object, so that
+    ``luxel.render(luxel.open(path), ...)`` in a loop reuses one Renderer too; a Scene's or
+    Frame's by the frame object itself.
+    """
     from ..store import Store
 
     if isinstance(data, Store):
-        owner, k = data, data._check_frame(frame)
+        k = data._check_frame(frame)
+        try:
+            st = os.stat(Path(data.path) / "zarr.json")
+            key: tuple = ("store", str(Path(data.path).resolve()), st.st_ino, st.st_mtime_ns, k)
+        except OSError:
+            return Renderer(data, k)
+        check = None
     else:
-        f = data[frame] if isinstance(data, Scene) else data
-        owner, k = f, 0
-    try:
-        ref = weakref.ref(owner)
-    except TypeError:
-        return Renderer(data, frame)
-    key = (id(owner), k)
+        owner = data[frame] if isinstance(data, Scene) else data
+        try:
+            check = weakref.ref(owner)
+        except TypeError:
+            return Renderer(data, frame)
+        key = ("frame", id(owner))
     with _RECENT_LOCK:
         hit = _RECENT.get(key)
-        if hit is not None and hit[0]() is owner:
+        if hit is not None and (hit[0] is None or hit[0]() is hit[1].frame):
             _RECENT.move_to_end(key)
             return hit[1]
     r = Renderer(data, frame) if isinstance(data, Store) else Renderer(owner)
     with _RECENT_LOCK:
-        _RECENT[key] = (ref, r)
+        _RECENT[key] = (check, r)
         while len(_RECENT) > RECENT:
             _RECENT.popitem(last=False)
     return r
