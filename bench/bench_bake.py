@@ -34,9 +34,9 @@ sys.path.insert(0, __file__.rsplit("/", 1)[0])
 from _common import commit, machine, table  # noqa: E402
 
 from luxel import accel  # noqa: E402
-from luxel.baking import (AmbientOcclusion, DiffuseInterreflection, _check,  # noqa: E402
-                        as_prepass, bake_chunk, bake_frame, gather_chunk_textures,
-                        neighbours_for, recipe_chunk)
+from luxel.baking import (AmbientOcclusion, DiffuseInterreflection, Recipe,  # noqa: E402
+                          as_prepass, bake_chunk, bake_frame, chunk_textures,
+                          gather_chunk_textures, neighbours_for)
 from luxel.config import max_threads, threads  # noqa: E402
 from luxel.scene import examples  # noqa: E402
 
@@ -54,7 +54,7 @@ def prepass(acc, nb, recipe, n, chunk=4096):
     prev = np.empty((n, RES, RES), np.float32)
     t = time.perf_counter()
     for s in range(0, n, chunk):
-        prev[s:s + chunk] = as_prepass(recipe_chunk(acc, pre, s, min(n, s + chunk), nb)[0])
+        prev[s:s + chunk] = as_prepass(chunk_textures(acc, pre, s, min(n, s + chunk), nb)[0])
     return prev, time.perf_counter() - t
 
 
@@ -72,7 +72,7 @@ def quality(acc, nb, model, idx, estimator=None, seeds=(1, 2, 3), samples=None):
     rmse = lambda t: float(np.sqrt(np.mean((t - ref) ** 2)))  # noqa: E731
     ours, t_pre, prev = [], [], None
     for s in seeds:
-        r = _check(model, RES, samples, s, "latlong", "sobol", estimator)
+        r = Recipe(model, RES, samples, estimator, seed=s)
         if r.gathers:
             prev, dt = prepass(acc, nb, r, len(acc.radii))
             t_pre.append(dt)
@@ -87,12 +87,12 @@ def chunk_rate(acc, nb, recipe, n, nchunks, nthreads, prev=None, chunk=4096):
     """(seconds per particle, rays per second) of the recipe's final pass over nchunks
     evenly spread chunks."""
     starts = np.linspace(0, n - chunk, nchunks).astype(int)
-    recipe_chunk(acc, recipe, 0, 8, nb, prev)  # compiled
+    chunk_textures(acc, recipe, 0, 8, nb, prev)  # compiled
     rays = 0
     with threads(nthreads):
         t = time.perf_counter()
         for s in starts:
-            _, r = recipe_chunk(acc, recipe, int(s), int(s) + chunk, nb, prev)
+            _, r = chunk_textures(acc, recipe, int(s), int(s) + chunk, nb, prev)
             rays += r
         dt = time.perf_counter() - t
     return dt / (nchunks * chunk), rays / dt
@@ -141,7 +141,7 @@ def main() -> None:
     for name, model, est in models:
         if args.di_only and model.name == "ao":
             continue
-        r = _check(model, RES, None, 0, "latlong", "sobol", est)
+        r = Recipe(model, RES, estimator=est)
         s = f"{r.prepass_samples} + {r.samples}" if r.gathers else str(r.samples)
         nb = nbs[model]
         if args.speed_only:

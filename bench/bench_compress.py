@@ -50,7 +50,8 @@ def main(argv=None) -> None:
 
         st = ls.open(a.store)
         t0 = time.perf_counter()
-        t, bp = st.plts(a.frame)
+        baked = st.plts(a.frame)
+        t, bp = baked.textures, baked.params
         status = st.plt_status(a.frame)
         model = bp.get("model")
         desc = ", ".join(f"{k}={bp[k]}" for k in ("bounces", "albedo") if k in bp)

@@ -496,7 +496,8 @@ def main(argv=None):
     skip = set(a.skip.split(","))
     T0 = time.perf_counter()
     st = luxel.open(a.store)
-    tex, bp = st.plts(0)
+    baked = st.plts(0)
+    tex, bp = baked.textures, baked.params
     flat = tex.reshape(len(tex), -1)
     nz = np.flatnonzero(flat.any(axis=1))
     rng = np.random.default_rng(a.seed)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import zarr
 
-from luxel.baking import (AmbientOcclusion, BakeError, DiffuseInterreflection, Sun, _check,
+from luxel.baking import (AmbientOcclusion, BakeError, DiffuseInterreflection, Recipe, Sun,
                         as_prepass, bake, bake_to_store, gather_chunk_textures, neighbours_for)
 from luxel import accel
 from luxel.scene import Frame, examples
@@ -80,7 +80,7 @@ def test_bake_is_prepass_then_gather():
     # gather over it: composed by hand from the public pieces, the same bits.
     f = examples.cracked_block(4, 4, 3, seed=1)[0]
     m = DiffuseInterreflection(bounces=2, albedo=0.8, sun=Sun((0.3, 0.2, 1.0), 1.5))
-    r = _check(m, 8, 12, 9, "latlong", "sobol", None, 5)
+    r = Recipe(m, resolution=8, samples=12, seed=9, prepass_samples=5)
     pre = r.prepass()
     assert pre.model.bounces == 1 and pre.samples == 5 and pre.seed != r.seed
     prev = as_prepass(bake(f, pre.model, resolution=8, samples=5, seed=pre.seed,
@@ -190,7 +190,7 @@ def test_interrupted_in_either_pass_resumes_bit_for_bit(tmp_path, monkeypatch, c
     ref = tmp_path / "ref.zarr"
     create(ref, f)
     bake_to_store(ref, m, **{**kw, "chunk_size": 100})
-    want, _ = open_store(ref).plts(0)
+    want = open_store(ref).plts(0).textures
     assert _prepass_done(ref) is None  # deleted when the bake finished
 
     out = tmp_path / "out.zarr"
@@ -225,7 +225,8 @@ def test_interrupted_in_either_pass_resumes_bit_for_bit(tmp_path, monkeypatch, c
         st.plts(0)
     res = bake_to_store(out, m, **kw)
     assert res["chunks_skipped"] == (0 if phase == "pre-pass" else 2)
-    got, params = open_store(out).plts(0)
+    baked = open_store(out).plts(0)
+    got, params = baked.textures, baked.params
     np.testing.assert_array_equal(got, want)
     assert params["estimator"] == "gather" and _prepass_done(out) is None
 
@@ -237,19 +238,19 @@ def test_path_traced_store_is_not_resumed_as_a_gather(tmp_path):
     create(out, f)
     kw = dict(resolution=4, samples=4, chunk_size=16, progress=False)
     bake_to_store(out, m, estimator="path", **kw)
-    full, _ = open_store(out).plts(0)
+    full = open_store(out).plts(0).textures
     # A store from before the estimator was recorded: its DI params lack the key.
     g = zarr.open_group(out / "frames" / "00000" / "plts", mode="r+")
     params = dict(g.attrs["params"])
     del params["estimator"]
     g.attrs["params"] = params
     g["done"][1] = False  # and it was interrupted
-    with pytest.raises(StoreError, match="estimator.*use --force"):
+    with pytest.raises(StoreError, match="estimator.*pass force=True"):
         bake_to_store(out, m, **kw)
     # Named explicitly, the old store resumes: the same parameters in its spelling.
     res = bake_to_store(out, m, estimator="path", **kw)
     assert res["chunks_baked"] == 1 and res["chunks_skipped"] == 2
-    after, _ = open_store(out).plts(0)
+    after = open_store(out).plts(0).textures
     np.testing.assert_array_equal(after, full)
 
 
@@ -267,7 +268,7 @@ def test_cli_estimator_options(tmp_path, capsys):
     assert not out.exists()  # refused before anything was written
     assert main(["bake", str(inp), "-o", str(out), "--model", "di", "--bounces", "1",
                  "--res", "4", "--samples", "4", "--prepass-samples", "2", "-q"]) == 0
-    _, params = open_store(out).plts(0)
+    params = open_store(out).plts(0).params
     assert (params["estimator"], params["samples"], params["prepass_samples"]) == ("gather", 4, 2)
     assert main(["bake", str(inp), "-o", str(out), "--model", "di", "--bounces", "1",
                  "--res", "4", "--samples", "4", "--estimator", "path", "-q"]) != 0
@@ -285,7 +286,8 @@ def test_rerun_with_defaults_continues_with_the_bakes_own_sampling(tmp_path, sta
     ref = tmp_path / "ref.zarr"
     create(ref, f)
     bake_to_store(ref, progress=False, **started, **kw)
-    want, want_params = open_store(ref).plts(0)
+    baked = open_store(ref).plts(0)
+    want, want_params = baked.textures, baked.params
     out = tmp_path / "out.zarr"
     create(out, f)
     bake_to_store(out, progress=False, **started, **kw)
@@ -293,9 +295,10 @@ def test_rerun_with_defaults_continues_with_the_bakes_own_sampling(tmp_path, sta
     res = bake_to_store(out, model, progress=True, **kw)  # defaults: samples=None, ...
     assert res["chunks_baked"] == 1
     assert "continuing with those" in capsys.readouterr().err
-    got, params = open_store(out).plts(0)
+    baked = open_store(out).plts(0)
+    got, params = baked.textures, baked.params
     np.testing.assert_array_equal(got, want)
     assert params["samples"] == want_params["samples"]
     # An explicit, different count is still refused.
-    with pytest.raises(StoreError, match="use --force"):
+    with pytest.raises(StoreError, match="pass force=True"):
         bake_to_store(out, model, samples=5, progress=False, **kw)

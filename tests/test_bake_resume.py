@@ -101,11 +101,12 @@ def test_interrupted_bake_resumes_bit_for_bit(tmp_path, sig, phase):
     r = _cli(*args)
     _, err = r.communicate(timeout=600)
     assert r.returncode == 0, err
-    got, params = open_store(out).plts(0)
+    baked = open_store(out).plts(0)
+    got, params = baked.textures, baked.params
     ref = tmp_path / "ref.zarr"
     create(ref, luxel.read(inp))
     bake_to_store(ref, DiffuseInterreflection(bounces=2), samples=8, chunk_size=64, progress=False)
-    want, _ = open_store(ref).plts(0)
+    want = open_store(ref).plts(0).textures
     np.testing.assert_array_equal(got, want)
     # ... and the in-memory bake, up to the 8-bit quantisation.
     mem = bake(luxel.read(inp), DiffuseInterreflection(bounces=2), samples=8, progress=False).textures
@@ -118,13 +119,14 @@ def test_other_parameters_need_force(tmp_path, capsys):
     inp = _input(tmp_path)
     out = tmp_path / "out.zarr"
     assert main(["bake", str(inp), "-o", str(out), "--samples", "4", "-q"]) == 0
-    before, _ = open_store(out).plts(0)
+    before = open_store(out).plts(0).textures
     assert main(["bake", str(inp), "-o", str(out), "--samples", "8", "-q"]) == 1
     assert "use --force" in capsys.readouterr().err
-    again, _ = open_store(out).plts(0)
+    again = open_store(out).plts(0).textures
     np.testing.assert_array_equal(before, again)  # nothing lost
     assert main(["bake", str(inp), "-o", str(out), "--samples", "8", "--force", "-q"]) == 0
-    t, params = open_store(out).plts(0)
+    baked = open_store(out).plts(0)
+    t, params = baked.textures, baked.params
     assert params["samples"] == 8 and not np.array_equal(t, before)
 
 
@@ -152,7 +154,8 @@ def test_bake_in_place_and_multiple_frames(tmp_path):
     st = open_store(tmp_path / "s.zarr")
     assert st.plt_status(0) is None
     for k in (1, 2):
-        t, p = st.plts(k)
+        baked = st.plts(k)
+        t, p = baked.textures, baked.params
         assert t.shape == (len(s[k]), 8, 8)
         ref = bake(s[k], AmbientOcclusion(), resolution=8, samples=2, progress=False).textures
         assert np.abs(t - ref).max() <= 0.5 / 255 + 1e-6
@@ -162,7 +165,7 @@ def test_float16_storage(tmp_path):
     s = examples.cube4()
     st = create(tmp_path / "s.zarr", s)
     bake_to_store(st, AmbientOcclusion(), resolution=8, samples=4, dtype="float16", progress=False)
-    t, _ = open_store(tmp_path / "s.zarr").plts(0)
+    t = open_store(tmp_path / "s.zarr").plts(0).textures
     ref = bake(s, AmbientOcclusion(), resolution=8, samples=4, progress=False).textures
     np.testing.assert_allclose(t, ref, atol=1e-3)
     assert np.array_equal(t == 0, ref == 0)  # no light stays exactly zero

@@ -10,7 +10,7 @@ from luxel._rng import hash_key, uniform_np
 from luxel._sphere import (EQUAL_AREA, LATLONG, cosine_direction, normal_to_texcoord,
                            row_z_bounds, texel_normal)
 from luxel.baking._kernels import SAMPLER_RANDOM, SAMPLER_SOBOL, _sample4
-from luxel.baking._sampling import sobol_table
+from luxel._sampling import sobol_table
 
 
 def _points(sampler, key, n, m):

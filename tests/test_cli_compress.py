@@ -46,7 +46,7 @@ def test_compress_prints_table_and_info_lists_reps(store, capsys):
     assert rows["pca8"][2] == f"{m['bytes_per_particle']:.2f}"
     assert rows["pca8"][4] == f"{m['psnr']:.2f}"
     assert out[4].startswith(f"compressed {store}: 1 frame(s)")
-    t, _ = ls.open(store).plts(0)
+    t = ls.open(store).plts(0).textures
     assert np.array_equal(load_rep(store, 0, "pca8").decode(), pca(t, 8, "uint8").decode())
 
     assert _run(["info", store]) == 0

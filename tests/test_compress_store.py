@@ -56,7 +56,8 @@ def test_round_trip_equals_in_memory(store):
     assert store.reps(0) == ["cull", "pca8", "vq4"]
     assert [r["name"] for r in res["reps"]] == ["cull", "pca8", "vq4"]
     assert res["frames"] == [0] and res["store"] == str(store.path)
-    t, bake_params = store.plts(0)
+    baked = store.plts(0)
+    t, bake_params = baked.textures, baked.params
 
     c = load_rep(store.path, 0, "cull")
     assert isinstance(c, Culled)
@@ -101,7 +102,7 @@ def test_float16_plts_black_textures_exact_vq(tmp_path):
                          vq_method="exact", progress=False)
     assert res["frames"] == [1, 0]
     for k in (0, 1):
-        t, _ = st.plts(k)
+        t = st.plts(k).textures
         assert st.reps(k) == ["cull", "pca4-f16", "vq8"]
         c = load_rep(st, k, "cull")
         assert np.array_equal(c.decode(), t)
@@ -124,7 +125,7 @@ def test_rerun_replaces_atomically(store):
     assert second.method == "exact"
     assert store.read_rep(0, "vq4")[1]["method"] == "exact"
     assert _listing(store) == ["vq4", "zarr.json"]           # no temporary or old copies
-    t, _ = store.plts(0)
+    t = store.plts(0).textures
     assert np.array_equal(second.decode(), vq(t, ratio=4, codebook="uint8").decode())
 
 

@@ -198,7 +198,7 @@ def test_representations_render_as_their_decode():
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
     from luxel import store as lstore
-    from luxel.baking._driver import bake_to_store
+    from luxel.baking import bake_to_store
 
     path = tmp_path_factory.mktemp("plt") / "s.zarr"
     lstore.create(path, examples.cracked_block(8, 8, 6, seed=2))

@@ -60,7 +60,8 @@ def test_resume_after_dropping_writer(tmp_path: Path) -> None:
     with pytest.raises(StoreError, match=r"frame 0 has an incomplete bake: 4 of 16 chunks done; "
                                          r"run `luxel bake` again to finish"):
         st2.plts(0)
-    tex, params, mask = st2.plts(0, allow_incomplete=True)
+    baked = st2.plts(0, allow_incomplete=True)
+    tex, params, mask = baked.textures, baked.params, baked.done
     assert params == PARAMS and mask.shape == (N,) and mask.sum() == 3 * CS + 40
     assert not tex[~mask].any()
     w2 = st2.begin_bake(0, PARAMS, n=N, res=RES, chunk_size=CS)
@@ -68,7 +69,8 @@ def test_resume_after_dropping_writer(tmp_path: Path) -> None:
     assert w2.pending() == [k for k in range(16) if k not in written]
     _bake_all(w2)
     w2.finish()
-    tex, params = ls.open(tmp_path / "s.zarr").plts(0)
+    baked = ls.open(tmp_path / "s.zarr").plts(0)
+    tex, params = baked.textures, baked.params
     ref = _expected()
     assert tex.dtype == np.float32 and tex.shape == (N, RES, RES)
     assert np.abs(tex - ref).max() <= 1.0 / 510 + 1e-7
@@ -84,7 +86,7 @@ def test_uint8_scale_and_clipping(tmp_path: Path) -> None:
     t = np.linspace(0, 3.0, 40, dtype=np.float32).reshape(10, 2, 2)
     w.write_chunk(0, t)
     w.finish()
-    tex, _ = st.plts(0)
+    tex = st.plts(0).textures
     inside = t <= 2.5
     assert np.abs(tex - t)[inside].max() <= 2.5 / 510 + 1e-6
     assert np.all(tex[~inside] == np.float32(2.5))  # above scale: clipped
@@ -96,7 +98,7 @@ def test_float16(tmp_path: Path) -> None:
     w = st.begin_bake(0, PARAMS, n=N, res=RES, dtype="float16", chunk_size=CS)
     _bake_all(w)
     w.finish()
-    tex, _ = st.plts(0)
+    tex = st.plts(0).textures
     ref = _expected()
     assert np.array_equal(tex, ref.astype(np.float16).astype(np.float32))
     assert ls.open(tmp_path / "s.zarr").plt_status(0)["dtype"] == "float16"
@@ -128,7 +130,7 @@ def test_params_mismatch_and_force(tmp_path: Path) -> None:
     _bake_all(w, [0, 1, 2])
     asked = dict(PARAMS, samples=64)
     with pytest.raises(StoreError, match=r"store has ao bake with samples=32; you asked samples=64; "
-                                         r"use --force to discard it"):
+                                         r"pass force=True to discard it"):
         st.begin_bake(0, asked, n=N, res=RES, chunk_size=CS)
     with pytest.raises(StoreError, match=r"chunk_size=64.*chunk_size=128"):
         st.begin_bake(0, PARAMS, n=N, res=RES, chunk_size=128)
@@ -139,7 +141,8 @@ def test_params_mismatch_and_force(tmp_path: Path) -> None:
     assert same.resumed and len(same.pending()) == 13
     w2 = st.begin_bake(0, asked, n=N, res=RES, chunk_size=CS, force=True)
     assert not w2.resumed and w2.pending() == list(range(16))   # old flags gone with old textures
-    _, params, mask = st.plts(0, allow_incomplete=True)
+    baked = st.plts(0, allow_incomplete=True)
+    params, mask = baked.params, baked.done
     assert params == asked and not mask.any()
     fd = tmp_path / "s.zarr/frames/00000"
     assert sorted(os.listdir(fd / "plts")) == ["done", "textures", "zarr.json"]
@@ -152,7 +155,7 @@ def test_concurrent_write_chunk(tmp_path: Path) -> None:
     with ThreadPoolExecutor(2) as pool:
         list(pool.map(lambda k: w.write_chunk(k, textures_for(k, *w.chunk_range(k))), range(16)))
     w.finish()
-    tex, _ = st.plts(0)
+    tex = st.plts(0).textures
     ref = _expected()
     assert np.array_equal(tex, (np.rint(ref.astype(np.float64) * 255) / 255).astype(np.float32))
 
@@ -187,7 +190,8 @@ def test_enospc_keeps_done_chunks(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.undo()
     w2 = ls.open(tmp_path / "s.zarr", "r+").begin_bake(0, PARAMS, n=N, res=RES, chunk_size=CS)
     assert w2.pending() == list(range(2, 16))
-    tex, _, mask = ls.open(tmp_path / "s.zarr").plts(0, allow_incomplete=True)
+    baked = ls.open(tmp_path / "s.zarr").plts(0, allow_incomplete=True)
+    tex, mask = baked.textures, baked.done
     assert mask.sum() == 2 * CS
     assert np.abs(tex[: 2 * CS] - _expected()[: 2 * CS]).max() <= 1 / 510 + 1e-7
     assert not tex[2 * CS:].any()      # chunk 3's texture was written, but is not trusted
@@ -234,7 +238,8 @@ def test_sigkill_mid_bake(tmp_path: Path) -> None:
         proc.stdout.close()
         assert proc.returncode == -signal.SIGKILL
         st2 = ls.open(tmp_path / "s.zarr", "r+")
-        tex, _, mask = st2.plts(0, allow_incomplete=True)
+        baked = st2.plts(0, allow_incomplete=True)
+        tex, mask = baked.textures, baked.done
         assert mask.any()
         # Every flagged chunk holds exactly the quantised textures that were written.
         q = (np.rint(ref.astype(np.float64) * 255) / 255).astype(np.float32)
@@ -244,7 +249,7 @@ def test_sigkill_mid_bake(tmp_path: Path) -> None:
         assert w.resumed
         _bake_all(w)
         w.finish()
-        assert np.array_equal(st2.plts(0)[0], q)
+        assert np.array_equal(st2.plts(0).textures, q)
 
 
 def test_crash_while_starting_bake(tmp_path: Path, monkeypatch) -> None:

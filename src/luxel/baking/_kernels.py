@@ -19,11 +19,41 @@ import math
 import numba
 import numpy as np
 
+from typing import NamedTuple
+
 from .._rng import hash_key, uniform
+from .._sampling import sobol4_scrambled
 from .._sphere import ON_SURFACE, bilinear_taps, onb, ray_sphere, row_z_bounds
 from ..accel import any_hit, closest_hit
 from ..config import njit, pjit
-from ._sampling import sobol4_scrambled
+
+class Sampling(NamedTuple):
+    """How a chunk kernel samples: textures ``h`` x ``w`` in parametrization ``param`` (the
+    code of ``_sphere.PARAMETRIZATIONS``), ``samples`` per texel keyed by ``seed``, drawn
+    by ``sampler`` (SAMPLER_SOBOL or SAMPLER_RANDOM) from ``table`` ((S, 4) uint32, the
+    first S Sobol' points)."""
+
+    h: int
+    w: int
+    param: int
+    samples: int
+    seed: int
+    sampler: int
+    table: np.ndarray
+
+
+class Light(NamedTuple):
+    """The diffuse interreflection's light and surfaces for the kernels: ``bounces``
+    reflections of reflectance ``albedo``; ``sky_term`` = sky radiance / L_ref; ``sun`` (3,)
+    float64 unit direction towards the sun, ``sun_term`` = E_sun / (pi L_ref), 0 without
+    a sun."""
+
+    bounces: int
+    albedo: float
+    sky_term: float
+    sun: np.ndarray
+    sun_term: float
+
 
 SAMPLER_SOBOL = 0
 SAMPLER_RANDOM = 1
@@ -203,13 +233,15 @@ def _m_bits(samples):
 
 
 @pjit
-def ao_chunk(acc, nbs, ndx, ndy, ndz, nr, start, stop, h, w, param, samples, seed, sampler,
-             max_distance, table, out):
+def ao_chunk(acc, nb, start, stop, smp, max_distance, out):
     """Ambient occlusion textures of particles [start, stop) into ``out`` (stop-start, h, w) f32.
 
     T = fraction of cosine-weighted directions from area-uniform points of the texel whose
-    ray meets no other sphere within ``max_distance``. Returns the number of rays.
+    ray meets no other sphere within ``max_distance``. ``nb``: the frame's ``Neighbours``;
+    ``smp``: :class:`Sampling`. Returns the number of rays.
     """
+    nbs, ndx, ndy, ndz, nr = nb.start, nb.dx, nb.dy, nb.dz, nb.r
+    h, w, param, samples, seed, sampler, table = smp
     centers = acc.centers
     radii = acc.radii
     m = stop - start
@@ -245,9 +277,10 @@ def ao_chunk(acc, nbs, ndx, ndy, ndz, nr, start, stop, h, w, param, samples, see
 
 
 @pjit
-def di_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, w, param,
-             samples, seed, sampler, bounces, albedo, sky_term, sun, sun_term, table, out, rays):
-    """Diffuse interreflection textures of particles [start, stop) into ``out``.
+def di_chunk(acc, nb, start, stop, smp, light, out, rays):
+    """Diffuse interreflection textures of particles [start, stop) into ``out``
+    (stop-start, h, w) float32 (``nb``: the frame's ``Neighbours``; ``smp``:
+    :class:`Sampling`; ``light``: :class:`Light`).
 
     Per sample one path: from a point of the texel, cosine-weighted directions, up to
     ``bounces`` diffuse reflections of reflectance ``albedo``; an escaping ray adds
@@ -256,6 +289,10 @@ def di_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, 
     A point inside another (overlapping) sphere receives no light. ``rays`` (stop-start,)
     gets the number of rays traced per particle.
     """
+    nbs, nbi, ndx, ndy, ndz, nr = nb.start, nb.items, nb.dx, nb.dy, nb.dz, nb.r
+    complete, reach = nb.complete, nb.reach
+    h, w, param, samples, seed, sampler, table = smp
+    bounces, albedo, sky_term, sun, sun_term = light
     centers = acc.centers
     radii = acc.radii
     m = stop - start
@@ -341,9 +378,7 @@ def di_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, 
 
 
 @pjit
-def gather_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop, h, w, param,
-                 samples, seed, sampler, albedo, sky_term, sun, sun_term, table, t_prev, out,
-                 rays):
+def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays):
     """B-bounce textures of particles [start, stop) from a (B-1)-bounce bake ``t_prev``.
 
     T_B(x) = direct(x) + albedo * E_w[T_{B-1}(y(x, w))]: per sample one nearest-hit ray from
@@ -353,7 +388,13 @@ def gather_chunk(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, start, stop,
     parametrization. With ``sun_term`` > 0 a shadow ray from x adds sun_term * max(n.s, 0)
     when unblocked (the sun-lit part of later bounces is in ``t_prev``). A point inside
     another (overlapping) sphere receives no light. ``rays`` (stop-start,) gets the rays.
+    ``nb``, ``smp``, ``light``: as :func:`di_chunk` (``light.bounces`` is not used: the
+    bounces beyond the first are in ``t_prev``).
     """
+    nbs, nbi, ndx, ndy, ndz, nr = nb.start, nb.items, nb.dx, nb.dy, nb.dz, nb.r
+    complete, reach = nb.complete, nb.reach
+    h, w, param, samples, seed, sampler, table = smp
+    albedo, sky_term, sun, sun_term = light.albedo, light.sky_term, light.sun, light.sun_term
     centers = acc.centers
     radii = acc.radii
     m = stop - start

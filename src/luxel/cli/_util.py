@@ -6,6 +6,7 @@ Nothing here imports numpy or numba at module level, so that ``luxel --help`` st
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -65,6 +66,37 @@ def frame_range(text: str | None, n: int, source: str = "the file") -> list[int]
     if not -n <= k < n:
         raise UsageError(f"frame {k} is out of range: {source} has {n} frame(s)")
     return [k % n]
+
+
+#: How the library's parameters are spelled on the command line. Library messages name
+#: parameters as Python does (``force=True``, ``estimator='path'``, ``samples=40``, or a bare
+#: ``prepass_samples``); :func:`in_flags` rewrites them, in this one place.
+PARAMETER_FLAGS = {"force": "--force", "samples": "--samples", "estimator": "--estimator",
+                   "prepass_samples": "--prepass-samples", "resolution": "--res", "res": "--res",
+                   "seed": "--seed", "sampler": "--sampler", "parametrization": "--parametrization",
+                   "dtype": "--dtype", "chunk_size": "--chunk-size", "bounces": "--bounces",
+                   "albedo": "--albedo", "max_distance": "--max-distance"}
+#: Parameters named without a value (``leave prepass_samples out``): only those whose name
+#: cannot be a plain word of the message.
+_BARE = ("prepass_samples", "max_distance", "chunk_size")
+_NAMED = re.compile(r"(?<![\w-])(" + "|".join(sorted(PARAMETER_FLAGS, key=len, reverse=True))
+                    + r")=(True|'[^']*'|[^\s;,)]+|(?=[\s;,)]|$))")
+_BARE_RE = re.compile(r"(?<![\w=-])(" + "|".join(_BARE) + r")(?![\w=])")
+
+
+def in_flags(message: str) -> str:
+    """A library message with its parameters spelled as command-line flags:
+    ``force=True`` -> ``--force``, ``estimator='path'`` -> ``--estimator path``,
+    ``samples=32`` -> ``--samples 32``, ``samples=`` -> ``--samples``, ``prepass_samples``
+    -> ``--prepass-samples``."""
+    def named(m: re.Match) -> str:
+        flag, value = PARAMETER_FLAGS[m.group(1)], m.group(2)
+        if value == "True" and m.group(1) == "force":
+            return flag
+        return f"{flag} {value.strip(chr(39))}" if value else flag
+
+    message = message.replace("pass force=True", "use --force")
+    return _BARE_RE.sub(lambda m: PARAMETER_FLAGS[m.group(1)], _NAMED.sub(named, message))
 
 
 def is_store(path: str | Path) -> bool:

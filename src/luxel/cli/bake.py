@@ -4,8 +4,12 @@
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+from pathlib import Path
 
-from ._util import UsageError, frame_range, model_from_args, model_options, read_options
+from ._util import (UsageError, frame_range, in_flags, is_store, model_from_args, model_options,
+                    read_options)
 
 
 def add_parser(sub, common: argparse.ArgumentParser) -> None:
@@ -40,8 +44,46 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
                    help="discard an existing bake made with other parameters")
 
 
+def prepare_store(input_path: str | os.PathLike[str], output: str | os.PathLike[str] | None,
+                  read_options: dict | None = None):
+    """The store to bake into: ``output`` (created from ``input_path`` if it does not exist),
+    or ``input_path`` itself when it is a store and no other output is given.
+
+    An existing output must hold the same scene as the input (frame count, particle counts
+    and the first frame's positions), else BakeError: nothing already baked is touched.
+    No ``-o`` for a particle file is a UsageError.
+    """
+    import numpy as np
+
+    from ..errors import BakeError
+
+    from ..io import read
+    from ..store import create
+    from ..store import open as open_store
+
+    src = Path(input_path)
+    out = Path(output) if output is not None else None
+    if is_store(src) and (out is None or out.resolve() == src.resolve()):
+        return open_store(src, mode="r+")
+    if out is None:
+        raise UsageError(f"{src}: give -o OUT.zarr (the store to bake into)")
+    scene = read(src, **(read_options or {}))
+    if out.exists() and any(out.iterdir()) if out.is_dir() else out.exists():
+        st = open_store(out, mode="r+")
+        if st.n_frames != len(scene):
+            raise BakeError(f"{out} holds {st.n_frames} frame(s) but {src} has {len(scene)}: "
+                             "it was made from another input; choose another -o")
+        f0 = scene[0]
+        if st.frame_n(0) != len(f0) or not np.array_equal(st.scene[0].positions, f0.positions):
+            raise BakeError(f"{out} holds another scene than {src} (frame 0 differs); "
+                             "choose another -o")
+        return st
+    return create(out, scene)
+
+
 def run(args: argparse.Namespace) -> int:
-    from ..baking import CHUNK_SIZE, bake_to_store, prepare_store
+    from ..baking import CHUNK_SIZE, Recipe, adopt_sampling, bake_to_store
+    from ..errors import BakeError, StoreError
 
     model = model_from_args(args.model, args)
     if args.model == "ao" and (args.estimator or args.prepass_samples is not None):
@@ -49,16 +91,27 @@ def run(args: argparse.Namespace) -> int:
     opts = {} if args.radius is None else {"radius": args.radius}
     if args.format:
         opts["format"] = args.format
-    st = prepare_store(args.input, args.output, opts)
-    source = f"the store {st.path}"
-    frames = None if args.frames is None else frame_range(args.frames, st.n_frames, source)
-    if frames is not None and not frames:
-        raise UsageError(f"--frames {args.frames} selects no frame (the store has {st.n_frames})")
-    res = bake_to_store(st, model, args.res, args.samples, args.seed, frames,
-                        progress=not args.quiet, force=args.force, dtype=args.dtype,
-                        chunk_size=args.chunk_size or CHUNK_SIZE,
-                        parametrization=args.parametrization, sampler=args.sampler,
-                        estimator=args.estimator, prepass_samples=args.prepass_samples)
+    try:
+        # Checked before anything is read or written.
+        recipe = Recipe(model, args.res, args.samples, args.estimator, args.prepass_samples,
+                        args.seed, args.parametrization, args.sampler)
+        st = prepare_store(args.input, args.output, opts)
+        source = f"the store {st.path}"
+        frames = None if args.frames is None else frame_range(args.frames, st.n_frames, source)
+        if frames is not None and not frames:
+            raise UsageError(f"--frames {args.frames} selects no frame (the store has "
+                             f"{st.n_frames})")
+        ks = list(range(st.n_frames)) if frames is None else frames
+        if not args.force and (args.samples, args.estimator, args.prepass_samples) == (
+                None, None, None):
+            recipe, note = adopt_sampling(st, recipe, ks)
+            if note and not args.quiet:
+                print(f"luxel: {in_flags(note)}", file=sys.stderr)
+        res = bake_to_store(st, recipe, frames=ks, progress=not args.quiet, force=args.force,
+                            dtype=args.dtype, chunk_size=args.chunk_size or CHUNK_SIZE)
+    except (BakeError, StoreError) as exc:
+        # The library speaks of parameters; this command of its flags.
+        raise type(exc)(in_flags(str(exc))) from None
     if not args.quiet:
         rate = res["rays"] / res["seconds"] / 1e6 if res["seconds"] > 0 else 0.0
         print(f"baked {st.path}: frames {res['frames'][0]}..{res['frames'][-1]}, "

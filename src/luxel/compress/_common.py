@@ -2,9 +2,25 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
+from .._plts import PLTs
 from ..errors import CompressError
+
+
+class Decodes:
+    """What every representation offers besides ``decode()`` (the array): the decoded
+    textures as :class:`luxel.PLTs`, the type ``luxel.bake`` and ``Store.plts`` return."""
+
+    def plts(self, bake_params: dict[str, Any] | None = None, frame: int = 0) -> PLTs:
+        """The decoded textures (N, res, res) float32 as PLTs of scene frame ``frame``;
+        ``params``: ``bake_params`` (the parameters of the bake the representation was made
+        from, e.g. a store's ``plt_status(k)["params"]``) plus ``"representation"``: this
+        representation's own ``params``."""
+        params = {**(bake_params or {}), "representation": self.params}  # type: ignore[attr-defined]
+        return PLTs(self.decode(), params, (int(frame),))  # type: ignore[attr-defined]
 
 
 def check_textures(textures: object, *, name: str = "textures") -> np.ndarray:

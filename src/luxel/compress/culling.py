@@ -8,12 +8,12 @@ from typing import Any
 
 import numpy as np
 
-from ._common import CompressError, check_textures, pack_mask, unpack_mask, zero_mask
+from ._common import CompressError, Decodes, check_textures, pack_mask, unpack_mask, zero_mask
 from .metrics import Metrics, measure
 
 
 @dataclass(frozen=True, eq=False)
-class Culled:
+class Culled(Decodes):
     """Textures with the all-zero ones removed; lossless.
 
     ``mask`` (N,) bool is True for kept particles; ``textures`` (M, res, res) float32 are

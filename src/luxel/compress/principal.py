@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import CompressError, check_textures, pack_mask, unpack_mask, zero_mask
+from ._common import CompressError, Decodes, check_textures, pack_mask, unpack_mask, zero_mask
 from .metrics import Metrics, measure
 
 CHUNK = 65536  # textures per streaming chunk
@@ -57,7 +57,7 @@ def principal_axes(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True, eq=False)
-class PCA:
+class PCA(Decodes):
     """PCA representation of N textures.
 
     ``mean`` (res, res) float32, ``basis`` (K, res, res) float32 orthonormal,

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..config import njit
 from ._cells import cells_vq
-from ._common import CompressError, check_textures, zero_mask
+from ._common import CompressError, Decodes, check_textures, zero_mask
 from ._pnn import labels_from_merges, pnn
 from .metrics import Metrics, measure
 from .principal import moments, principal_axes
@@ -30,7 +30,7 @@ FAST_CELL = 4096
 
 
 @dataclass(frozen=True, eq=False)
-class VQ:
+class VQ(Decodes):
     """Codebook and per-particle ``index`` (N,) uint16 (K <= 65536) or uint32.
 
     ``codebook`` is (K, res, res) float32, or uint8 codes with ``scale`` (T = code *

@@ -213,7 +213,9 @@ def compress_store(store_or_path: "Store | str | os.PathLike[str]",
     try:
         for k in ks:
             s = status[k]
-            textures, bake_params = st.plts(k)
+            baked = st.plts(k)
+            textures, bake_params = baked.textures, baked.params
+            del baked
             source = {"params": bake_params, "created": s.get("created"),
                       "finished": s.get("finished"), "bake_id": s.get("bake_id"),
                       "dtype": s["dtype"], "scale": s.get("scale")}
@@ -279,7 +281,9 @@ def load_rep(store_or_path: "Store | str | os.PathLike[str]", frame: int,
     """Representation ``name`` of ``frame`` as its object (``decode()``, ``params``, ``metrics``).
 
     ``metrics`` is the stored one (for ``cull``, with the stored size); ``params`` is the
-    object's own. StoreError if there is no such representation or it is unreadable.
+    object's own; ``.plts(st.plt_status(frame)["params"], frame)`` gives the decoded
+    textures as :class:`luxel.PLTs`. StoreError if there is no such representation or it
+    is unreadable.
     """
     from ..store import StoreError
 

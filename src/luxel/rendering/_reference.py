@@ -24,7 +24,7 @@ import numpy as np
 from .._rng import hash_key, uniform
 from .._sphere import cosine_direction
 from ..accel import any_hit, closest_hit
-from ..baking._sampling import sobol4_scrambled
+from .._sampling import sobol4_scrambled
 from ..config import pjit
 from ._phong_kernels import primary_dir
 

@@ -214,7 +214,7 @@ def load_plts(store: object, frame: int = 0, rep: str = "raw") -> PLTSource:
     param = _param_code(bake_params.get("parametrization"))
     pname = {v: k_ for k_, v in PARAMETRIZATIONS.items()}[param]
     if rep == "raw":
-        codes, _ = st.plts(k, decode=False)
+        codes = st.plts(k, decode=False).textures
         n = len(codes)
         factor = float(status["scale"]) / 255.0 if status["dtype"] == "uint8" else 1.0
         if codes.dtype == np.float16:

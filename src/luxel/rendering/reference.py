@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..baking._sampling import sobol_table
+from .._sampling import sobol_table
 from ..baking.models import AmbientOcclusion, DiffuseInterreflection
 from ..errors import RenderError
 from ._reference import MODEL_AO, MODEL_DI, reference_kernel

@@ -7,19 +7,21 @@ representations of every frame, with the parameters and versions that made them.
 >>> for k in w.pending():                                      # doctest: +SKIP
 ...     w.write_chunk(k, textures_of(*w.chunk_range(k)))
 >>> w.finish()                                                 # doctest: +SKIP
->>> textures, params = ls.open("out.zarr").plts(0)             # doctest: +SKIP
+>>> plts = ls.open("out.zarr").plts(0)     # luxel.PLTs: .textures, .params  # doctest: +SKIP
 
 API
 ---
 :func:`create` (path, scene) -> :class:`Store`; :func:`open` (path, mode) -> :class:`Store`;
-``Store.scene`` (lazy), ``Store.n_frames``, ``Store.frame_n(k)``, ``Store.plts(k)``,
+``Store.scene`` (lazy), ``Store.n_frames``, ``Store.frame_n(k)``, ``Store.plts(k)`` ->
+:class:`PLTs` (the type ``luxel.bake`` returns),
 ``Store.begin_bake(...)`` -> :class:`BakeWriter`, ``Store.write_rep`` / ``read_rep`` /
 ``reps``, ``Store.info()``. Every error is a :class:`StoreError` (a LuxelError and a
 ValueError) naming the store path and frame. The layout is in ``docs/store.md``.
 """
 
+from .._plts import PLTs
 from ._bake import BakeWriter
 from ._schema import PLT_DTYPES, STORE_VERSION, StoreError
 from ._store import Store, create, open
 
-__all__ = ["BakeWriter", "PLT_DTYPES", "STORE_VERSION", "Store", "StoreError", "create", "open"]
+__all__ = ["BakeWriter", "PLTs", "PLT_DTYPES", "STORE_VERSION", "Store", "StoreError", "create", "open"]

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import zarr
 
+from .._plts import PLTs
 from . import _fs
 from ._frames import compressor
 from ._schema import (PLT_DTYPES, PLTS, StoreError, canonical, describe_difference,
@@ -245,12 +246,13 @@ def _read_attrs(store: "Store", frame: int) -> dict[str, Any] | None:
     return attrs
 
 
-def begin_bake(store: "Store", frame: int, params: Mapping[str, Any], *, n: int, res: int,
+def begin_bake(store: "Store", frame: int, params: Mapping[str, Any] | Any, *, n: int, res: int,
                dtype: str, scale: float, chunk_size: int, force: bool,
                prepass: bool = False) -> BakeWriter:
     """Start a bake of frame ``frame``, or resume one made with the same settings.
 
-    ``params`` (JSON-like dict: model, samples, seed, ...) together with ``n``, ``res``,
+    ``params`` (JSON-like dict: model, samples, seed, ...; or a
+    :class:`luxel.baking.Recipe`, recorded as ``recipe.params(version=False)``) with ``n``, ``res``,
     ``dtype``, ``scale`` and ``chunk_size`` is the bake's identity, compared as canonical
     JSON. Equal: the returned writer keeps the done flags. Different: StoreError naming the
     differences, unless ``force``, which replaces the old PLTs. A new ``plts`` group is always
@@ -267,6 +269,8 @@ def begin_bake(store: "Store", frame: int, params: Mapping[str, Any], *, n: int,
                          f"got res={res!r}, chunk_size={chunk_size!r}")
     if not (math.isfinite(scale) and scale > 0):
         raise StoreError(f"{where}: scale must be positive and finite, got {scale!r}")
+    if hasattr(params, "params") and callable(params.params):  # a Recipe: its provenance
+        params = params.params(version=False)
     n_frame = store.frame_n(k)
     if int(n) != n_frame:
         raise StoreError(f"{where}: bake is for {n} particles but the frame has {n_frame}")
@@ -277,7 +281,7 @@ def begin_bake(store: "Store", frame: int, params: Mapping[str, Any], *, n: int,
         old = _read_attrs(store, k)
     except StoreError as exc:
         if not force:
-            raise StoreError(f"{exc}; use --force to discard the damaged bake") from None
+            raise StoreError(f"{exc}; pass force=True to discard the damaged bake") from None
         old = None
     if old is not None:
         old_key = {f: old[f] for f in _KEY_FIELDS}
@@ -294,7 +298,7 @@ def begin_bake(store: "Store", frame: int, params: Mapping[str, Any], *, n: int,
                 {**key["params"], **{f: key[f] for f in _KEY_FIELDS[1:]}})
             what = f"{model} bake" if model else "a bake"
             raise StoreError(f"{where}: store has {what} with {has}; you asked {asked}; "
-                             "use --force to discard it")
+                             "pass force=True to discard it")
     # bake_id tells one bake from the next: timestamps have one-second resolution, and a
     # re-bake within the same second left compressed representations looking current.
     attrs = dict(key, n_chunks=-(-int(n) // int(chunk_size)), complete=False,
@@ -346,8 +350,7 @@ def plt_status(store: "Store", frame: int) -> dict[str, Any] | None:
     return attrs
 
 
-def read_plts(store: "Store", frame: int, allow_incomplete: bool, decode: bool = True
-              ) -> tuple[np.ndarray, dict] | tuple[np.ndarray, dict, np.ndarray]:
+def read_plts(store: "Store", frame: int, allow_incomplete: bool, decode: bool = True) -> PLTs:
     """See :meth:`Store.plts`. With ``decode=False`` the stored encoding is returned as is
     (uint8 codes, T = code * scale / 255, or float16), a quarter of the float32 memory."""
     k = store._check_frame(frame)
@@ -385,7 +388,6 @@ def read_plts(store: "Store", frame: int, allow_incomplete: bool, decode: bool =
     except Exception as exc:
         raise StoreError(f"{store.where(k)}: cannot read the PLTs: {type(exc).__name__}: {exc}") from None
     params = dict(attrs["params"])
-    if allow_incomplete:
-        mask = np.repeat(done, cs)[:n]
-        return out, params, mask
-    return out, params
+    mask = np.repeat(done, cs)[:n] if allow_incomplete else None
+    scale = float(attrs["scale"]) if (u8 and not decode) else None
+    return PLTs(out, params, (k,), done=mask, scale=scale)

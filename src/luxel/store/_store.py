@@ -19,6 +19,7 @@ from ._schema import (FRAMES, REPS, REQUIRED_FRAME_ARRAYS, STORE_VERSION, StoreE
                       frame_key, luxel_version, now, to_json)
 
 if TYPE_CHECKING:
+    from .._plts import PLTs
     from ._bake import BakeWriter
 
 
@@ -102,16 +103,18 @@ class Store:
 
     # -- PLTs and representations (implemented in _bake and _reps) -------------------------
     def plts(self, frame: int = 0, *, allow_incomplete: bool = False, decode: bool = True
-             ) -> tuple[np.ndarray, dict] | tuple[np.ndarray, dict, np.ndarray]:
-        """Decoded textures of a frame: ``(textures, params)``.
+             ) -> "PLTs":
+        """The baked textures of a frame, as :class:`luxel.PLTs` (the type ``luxel.bake``
+        returns): ``.textures`` (N, res, res) float32 T values (uint8 texels decode to
+        ``u8 / 255 * scale``), ``.params`` the bake's parameters, ``.frames`` ``(frame,)``.
 
-        ``textures`` is (N, res, res) float32 (T values; uint8 texels decode to
-        ``u8 / 255 * scale``), ``params`` the dict given to :meth:`begin_bake`. StoreError if
-        the frame has no PLTs or its bake is incomplete; with ``allow_incomplete=True`` returns
-        ``(textures, params, done)`` instead, where textures of unfinished chunks are zero and
-        ``done`` is an (N,) bool mask of the particles whose chunk is finished. With
-        ``decode=False`` the textures come in the stored dtype (uint8 codes: T = code *
-        ``plt_status(frame)["scale"]`` / 255; or float16), a quarter of the float32 memory.
+        StoreError if the frame has no PLTs or its bake is incomplete; with
+        ``allow_incomplete=True`` an incomplete bake is read too: textures of unfinished
+        chunks are zero and ``.done`` is an (N,) bool mask of the particles whose chunk is
+        finished. With ``decode=False`` ``.textures`` come in the stored dtype (uint8 codes:
+        T = code * ``.scale`` / 255; or float16), a quarter of the float32 memory.
+        (Until 0.4 the result also unpacks as the 0.2 tuple ``(textures, params[, done])``,
+        with a DeprecationWarning.)
         """
         from ._bake import read_plts
 
@@ -123,7 +126,7 @@ class Store:
 
         return plt_status(self, frame)
 
-    def begin_bake(self, frame: int, params: Mapping[str, Any], n: int, res: int,
+    def begin_bake(self, frame: int, params: Mapping[str, Any] | Any, n: int, res: int,
                    dtype: str = "uint8", scale: float = 1.0, chunk_size: int = 1024,
                    force: bool = False, prepass: bool = False) -> "BakeWriter":
         """Start or resume the bake of frame ``frame``; returns a :class:`BakeWriter`.

@@ -1,4 +1,5 @@
-"""Sample points for the bake: randomised Sobol' points in 4 dimensions.
+"""Sample points of the bake and the reference renderer: randomised Sobol' points in 4
+dimensions (a shared helper: both stages sample the same way).
 
 Dimensions 0-1 (a (0, m, 2)-net) choose the first ray's direction, 2-3 (a (1, m, 2)-net)
 place the sample in the texel. ``sobol4_scrambled`` randomises a precomputed table of the first
@@ -12,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._rng import mix64, uniform
-from ..config import njit
+from ._rng import mix64, uniform
+from .config import njit
 
 # Joe-Kuo primitive polynomials (degree s, coefficients a) and initial m values, dims 2..4.
 _JK = [(1, 0, (1,)), (2, 1, (1, 3)), (3, 1, (1, 3, 1))]

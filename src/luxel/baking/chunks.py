@@ -1,0 +1,227 @@
+"""The bake's unit of work and its one loop.
+
+A chunk is a pure function of (acceleration structure, neighbour lists, :class:`Recipe`,
+particle range[, the pre-pass textures]): :func:`chunk_textures`. :func:`run_chunks` is the
+one loop over chunks that the in-memory bake and the store bake share: the gather's pre-pass
+first, then the final pass, each chunk handed to a :class:`Sink` (an array in memory, or the
+store's writer) and counted by one :class:`Progress` bar. An executor that spreads chunks
+over processes or a cluster calls :func:`chunk_textures` with the same arguments.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Sequence
+from typing import Protocol
+
+import numba
+import numpy as np
+
+from .._sampling import sobol_table
+from .._sphere import PARAMETRIZATIONS
+from ..accel._neighbours import Neighbours, build_neighbours, empty_neighbours
+from ..errors import BakeError
+from ._kernels import (SAMPLER_RANDOM, SAMPLER_SOBOL, Light, Sampling, ao_chunk, di_chunk,
+                       gather_chunk)
+from .models import AmbientOcclusion, DiffuseInterreflection, Model
+from .recipe import Recipe
+
+__all__ = ["Chunk", "PARALLEL_CHUNK", "NEIGHBOUR_REACH", "Progress", "Sink", "as_prepass",
+           "bake_chunk", "chunk_textures", "enumerate_chunks", "gather_chunk_textures",
+           "neighbours_for", "recipe_chunk", "run_chunks"]
+
+#: A chunk: (index k, first particle, one past the last).
+Chunk = tuple[int, int, int]
+
+SAMPLERS = {"sobol": SAMPLER_SOBOL, "random": SAMPLER_RANDOM}
+
+#: Particles handed to a thread at a time: dynamic scheduling, because a particle on the
+#: surface costs several times one deep inside (static halves measured 1.45x on 2 threads).
+PARALLEL_CHUNK = 8
+
+#: Neighbour-list reach per model, in mean radii (bench: AO is fastest with short lists that
+#: stop most rays early; DI's nearest-hit queries with lists that settle more hits exactly).
+NEIGHBOUR_REACH = {"ao": 1.0, "di": 2.0}
+
+_TABLES: dict[int, np.ndarray] = {}
+
+
+def _table(samples: int) -> np.ndarray:
+    t = _TABLES.get(samples)
+    if t is None:
+        t = _TABLES[samples] = sobol_table(samples)
+    return t
+
+
+def neighbours_for(acc, model: Model | None = None) -> Neighbours:
+    """Neighbour lists for the bake's secondary rays; empty lists when they cannot help
+    (very disparate radii)."""
+    reach = NEIGHBOUR_REACH[model.name] if model is not None else 1.0
+    nb = build_neighbours(acc.centers, acc.radii, reach * float(np.mean(acc.radii)))
+    return nb if nb is not None else empty_neighbours(len(acc.radii))
+
+
+def _sampling(recipe: Recipe) -> Sampling:
+    r = recipe
+    return Sampling(r.resolution, r.resolution, PARAMETRIZATIONS[r.parametrization],
+                    r.samples, r.seed, SAMPLERS[r.sampler], _table(r.samples))
+
+
+def _light(model: DiffuseInterreflection) -> Light:
+    """The model's light for the kernels (sky / L_ref, sun direction, E_sun / (pi L_ref))."""
+    sun = np.asarray(model.sun.direction if model.sun else (0.0, 0.0, 1.0), np.float64)
+    sun_term = model.sun.irradiance / (math.pi * model.l_ref) if model.sun else 0.0
+    return Light(model.bounces, model.albedo, model.sky / model.l_ref, sun, sun_term)
+
+
+def chunk_textures(acc, recipe: Recipe, start: int, stop: int, nb: Neighbours | None = None,
+                   prev: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """One chunk of the recipe's bake: textures (stop-start, res, res) float32 of particles
+    [start, stop) and the number of rays traced.
+
+    A pure function of its arguments. ``nb`` (from :func:`neighbours_for`, built once per
+    frame) only makes it faster. ``prev``: for a recipe that gathers, (N, res, res) float32,
+    the pre-pass textures of every particle of the frame (rounded to float16, as the store
+    keeps them: :func:`as_prepass`), else BakeError; ``recipe.prepass()`` bakes them.
+    """
+    res = recipe.resolution
+    nb = nb if nb is not None else neighbours_for(acc, recipe.model)
+    out = np.empty((stop - start, res, res), np.float32)
+    smp = _sampling(recipe)
+    model = recipe.model
+    if isinstance(model, AmbientOcclusion):
+        md = math.inf if model.max_distance is None else model.max_distance
+        with numba.parallel_chunksize(PARALLEL_CHUNK):
+            nrays = ao_chunk(acc, nb, start, stop, smp, md, out)
+        return out, int(nrays)
+    rays = np.zeros(stop - start, np.int64)
+    light = _light(model)
+    if recipe.gathers:
+        if prev is None:
+            raise BakeError("a recipe that gathers needs its pre-pass textures (prev)")
+        if prev.shape != (len(acc.radii), res, res) or prev.dtype != np.float32:
+            raise BakeError(f"the pre-pass textures must be ({len(acc.radii)}, {res}, {res}) "
+                            f"float32, got {prev.shape} {prev.dtype}")
+        with numba.parallel_chunksize(PARALLEL_CHUNK):
+            gather_chunk(acc, nb, start, stop, smp, light, prev, out, rays)
+    else:
+        with numba.parallel_chunksize(PARALLEL_CHUNK):
+            di_chunk(acc, nb, start, stop, smp, light, out, rays)
+    return out, int(rays.sum())
+
+
+#: The 0.2 name of :func:`chunk_textures` (benchmarks use it).
+recipe_chunk = chunk_textures
+
+
+def bake_chunk(acc, model: Model, start: int, stop: int, resolution: int, samples: int,
+               seed: int, parametrization: str = "latlong", sampler: str = "sobol",
+               neighbours: Neighbours | None = None) -> tuple[np.ndarray, int]:
+    """Path-traced textures (stop-start, res, res) float32 of particles [start, stop) and
+    the ray count (AO, DI with ``estimator="path"``): :func:`chunk_textures` of that recipe."""
+    est = "path" if isinstance(model, DiffuseInterreflection) else None
+    r = Recipe(model, resolution, samples, est, None, seed, parametrization, sampler)
+    return chunk_textures(acc, r, start, stop, neighbours)
+
+
+def gather_chunk_textures(acc, model: DiffuseInterreflection, start: int, stop: int,
+                          resolution: int, samples: int, seed: int, prev: np.ndarray,
+                          parametrization: str = "latlong", sampler: str = "sobol",
+                          neighbours: Neighbours | None = None) -> tuple[np.ndarray, int]:
+    """The gather's final pass for particles [start, stop): textures (stop-start, res, res)
+    float32 and the ray count, from ``prev`` (N, res, res) float32, the (B-1)-bounce
+    textures of every particle: :func:`chunk_textures` of that recipe."""
+    r = Recipe(model, resolution, samples, "gather", None, seed, parametrization, sampler)
+    return chunk_textures(acc, r, start, stop, neighbours, prev)
+
+
+def as_prepass(textures: np.ndarray) -> np.ndarray:
+    """Pre-pass textures as the gather reads them: rounded to float16 (how the store keeps
+    them, so that a resumed bake reads the same bits), as float32."""
+    with np.errstate(under="ignore"):  # values below float16's range become 0, as stored
+        return np.asarray(textures).astype(np.float16).astype(np.float32)
+
+
+def enumerate_chunks(n: int, chunk_size: int) -> list[Chunk]:
+    """(k, start, stop) of the chunks of ``n`` particles."""
+    return [(k, s, min(s + chunk_size, n)) for k, s in enumerate(range(0, n, chunk_size))]
+
+
+class Sink(Protocol):
+    """Where :func:`run_chunks` puts finished chunks (an array, or a store's writer)."""
+
+    def prepass_pending(self) -> Sequence[Chunk]:
+        """The pre-pass chunks still to bake."""
+
+    def write_prepass(self, k: int, start: int, stop: int, textures: np.ndarray) -> None:
+        """Keep pre-pass chunk ``k``: (stop-start, res, res) float32."""
+
+    def read_prepass(self) -> np.ndarray:
+        """The whole pre-pass as the gather reads it, (N, res, res) float32 of float16 values."""
+
+    def write(self, k: int, start: int, stop: int, textures: np.ndarray, rays: int) -> None:
+        """Keep final-pass chunk ``k``: (stop-start, res, res) float32."""
+
+
+class Progress:
+    """One progress bar (on stderr) over the particles of both passes of every frame:
+    particles done, rays per second, time left. ``enabled=False``: counts rays only."""
+
+    def __init__(self, total: int, enabled: bool, desc: str = "bake") -> None:
+        self.rays = 0
+        self._t0 = time.perf_counter()
+        self._bar = None
+        if enabled and total > 0:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, unit="particle", unit_scale=True, desc=desc,
+                             file=sys.stderr, dynamic_ncols=True, smoothing=0.05)
+
+    def tick(self, what: str, frame: int, particles: int, rays: int) -> None:
+        """``particles`` more done (with ``rays`` rays) in pass ``what`` of ``frame``."""
+        self.rays += rays
+        if self._bar is not None:
+            dt = max(time.perf_counter() - self._t0, 1e-9)
+            self._bar.set_description_str(what, refresh=False)
+            self._bar.set_postfix_str(f"frame {frame}, {self.rays / dt / 1e6:.1f} Mrays/s",
+                                      refresh=False)
+            self._bar.update(particles)
+
+    @property
+    def seconds(self) -> float:
+        """Seconds since the bar was made."""
+        return time.perf_counter() - self._t0
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def run_chunks(acc, nb: Neighbours, recipe: Recipe, pending: Sequence[Chunk], sink: Sink,
+               progress: Progress, frame: int = 0) -> int:
+    """Bake the chunks ``pending`` of one frame into ``sink``: for a recipe that gathers,
+    first the pre-pass chunks the sink still lacks, then, from the pre-pass as the sink
+    gives it back, the final pass. Returns the number of final-pass chunks baked.
+
+    Chunks run one after the other, each parallel over its particles; the result does not
+    depend on the order, on which chunks already were done, or on the thread count.
+    """
+    if not pending:
+        return 0
+    prev = None
+    if recipe.gathers:
+        pre = recipe.prepass()
+        for k, s, e in sink.prepass_pending():
+            tex, nr = chunk_textures(acc, pre, s, e, nb)
+            sink.write_prepass(k, s, e, tex)
+            progress.tick("bake pre-pass", frame, e - s, nr)
+        # Read back what the sink holds (float16 values), so that a resumed bake and an
+        # uninterrupted one read the same bits.
+        prev = sink.read_prepass()
+    for k, s, e in pending:
+        tex, nr = chunk_textures(acc, recipe, s, e, nb, prev)
+        sink.write(k, s, e, tex, nr)
+        progress.tick("bake", frame, e - s, nr)
+    return len(pending)

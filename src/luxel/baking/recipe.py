@@ -1,0 +1,202 @@
+"""The bake's recipe: everything besides the scene that determines a bake's bits.
+
+A :class:`Recipe` is a small frozen dataclass, validated once, when it is made, with the
+defaults that depend on the model and estimator resolved then (``Recipe(AmbientOcclusion())
+.samples == 22``). ``luxel.bake``, :func:`~luxel.baking.bake_frame` and
+:func:`~luxel.baking.bake_to_store` take one (or build one from their keyword arguments), the
+store records :meth:`Recipe.params` as the bake's provenance and :meth:`Recipe.from_params`
+reads it back, and it pickles to a few hundred bytes: what a cluster executor sends to its
+workers beside the chunk ranges.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+from .._rng import hash_key
+from .._sphere import PARAMETRIZATIONS
+from ..errors import BakeError
+from .models import AmbientOcclusion, DiffuseInterreflection, Model, model_from_dict
+
+__all__ = ["Recipe", "DEFAULT_SAMPLES", "DEFAULT_PREPASS_SAMPLES", "ESTIMATORS", "SAMPLER_NAMES"]
+
+#: Samples per texel when ``samples=None`` (and ``prepass_samples=None``): the smallest
+#: counts whose RMSE against a high-sample reference is no worse than 49 independent
+#: uniformly random samples per texel, measured by ``bench/bench_bake.py`` on the 0.5M
+#: cracked block (300 particles, 3 seeds; docs/bake.md): AO meets the bar at 22 (20 misses
+#: by 2%); the gather (3 bounces) at 6 pre-pass + 20 final samples ((6, 16) and (4, 24)
+#: miss); the path tracer, whose later bounces are not stratified, at ~36 (40 kept).
+DEFAULT_SAMPLES = {"ao": 22, "di": 40, "di-gather": 20}
+DEFAULT_PREPASS_SAMPLES = 6
+ESTIMATORS = ("gather", "path")
+#: The samplers (the kernels' codes for them are in ``chunks.SAMPLERS``).
+SAMPLER_NAMES = ("sobol", "random")
+
+_MAX_COUNT = 1 << 20
+
+
+def _count(name: str, v: Any) -> int:
+    if isinstance(v, bool) or int(v) != v or not 1 <= v <= _MAX_COUNT:
+        raise BakeError(f"{name} must be an integer in 1..{_MAX_COUNT}, got {v!r}")
+    return int(v)
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """How to bake: model, texture size, sampling and estimator (validated when made).
+
+    Parameters
+    ----------
+    model : AmbientOcclusion or DiffuseInterreflection
+    resolution : texels per side (textures are resolution x resolution), 2..256
+    samples : samples per texel; None: :data:`DEFAULT_SAMPLES` for the model and estimator
+        (for the gather, those of the final pass). Resolved when the recipe is made.
+    estimator : diffuse interreflection only: "gather" (default for >= 1 bounce: a
+        (B-1)-bounce pre-pass, then one ray per sample and a texture lookup) or "path" (full
+        paths); None for AO; with 0 bounces always "path" (both are one ray per sample)
+    prepass_samples : samples per texel of the gather's pre-pass (default
+        :data:`DEFAULT_PREPASS_SAMPLES`); None unless the recipe gathers
+    seed : key of the random numbers, 0 <= seed < 2**63 (same scene and recipe -> same bits)
+    parametrization : "latlong" (DESIGN.md) or "equal-area"
+    sampler : "sobol" (randomised Sobol' set per particle, default) or "random" (independent)
+
+    Raises BakeError for a value out of range or parameters that do not fit the model (an
+    estimator for AO, a pre-pass without the gather, a sun too bright for the pre-pass's
+    float16). Two recipes that bake the same bits compare equal (defaults are resolved).
+    """
+
+    model: Model
+    resolution: int = 16
+    samples: int | None = None
+    estimator: str | None = None
+    prepass_samples: int | None = None
+    seed: int = 0
+    parametrization: str = "latlong"
+    sampler: str = "sobol"
+
+    def __post_init__(self) -> None:
+        model = self.model
+        if not isinstance(model, (AmbientOcclusion, DiffuseInterreflection)):
+            raise BakeError(f"model must be AmbientOcclusion or DiffuseInterreflection, "
+                            f"got {model!r}")
+        res, seed = self.resolution, self.seed
+        if isinstance(res, bool) or int(res) != res or not 2 <= res <= 256:
+            raise BakeError(f"resolution must be an integer in 2..256, got {res!r}")
+        if isinstance(seed, bool) or int(seed) != seed or not 0 <= seed < 2**63:
+            raise BakeError(f"seed must be a non-negative integer below 2**63, got {seed!r}")
+        if self.parametrization not in PARAMETRIZATIONS:
+            raise BakeError(f"parametrization must be one of {list(PARAMETRIZATIONS)}, "
+                            f"got {self.parametrization!r}")
+        if self.sampler not in SAMPLER_NAMES:
+            raise BakeError(f"sampler must be one of {list(SAMPLER_NAMES)}, got {self.sampler!r}")
+        est, pre, default = self._sampling(model)
+        samples = default if self.samples is None else _count("samples", self.samples)
+        for name, v in (("resolution", int(res)), ("seed", int(seed)), ("samples", samples),
+                        ("estimator", est), ("prepass_samples", pre)):
+            object.__setattr__(self, name, v)  # frozen: resolved once, here
+
+    def _sampling(self, model: Model) -> tuple[str | None, int | None, int]:
+        """(estimator, prepass_samples, default samples) after the model's rules."""
+        estimator, prepass_samples = self.estimator, self.prepass_samples
+        if isinstance(model, AmbientOcclusion):
+            if estimator is not None:
+                raise BakeError(f"estimator={estimator!r} is for diffuse interreflection; "
+                                "ambient occlusion has a single estimator")
+            if prepass_samples is not None:
+                raise BakeError("prepass_samples is for diffuse interreflection (the gather)")
+            return None, None, DEFAULT_SAMPLES["ao"]
+        est = "gather" if estimator is None else estimator
+        if est not in ESTIMATORS:
+            raise BakeError(f"estimator must be one of {list(ESTIMATORS)}, got {estimator!r}")
+        if model.bounces == 0:
+            # Both estimators are then the same single ray per sample (AO with unlimited
+            # distance, plus the sun): one spelling, so that either resumes the other, and
+            # AO's sample count, which is what meets the bar for that estimator.
+            if prepass_samples is not None:
+                raise BakeError("bounces=0 has no pre-pass (a single ray per sample); leave "
+                                "prepass_samples out")
+            return "path", None, DEFAULT_SAMPLES["ao"]
+        if est == "path":
+            if prepass_samples is not None:
+                raise BakeError("prepass_samples is for the gather estimator")
+            return est, None, DEFAULT_SAMPLES["di"]
+        if model.scale() > float(np.finfo(np.float16).max):
+            raise BakeError(f"T can reach {model.scale():g} with this sun and sky, beyond the "
+                            "float16 range of the gather's pre-pass; use estimator='path' "
+                            "or a brighter sky")
+        pre = (DEFAULT_PREPASS_SAMPLES if prepass_samples is None
+               else _count("prepass_samples", prepass_samples))
+        return est, pre, DEFAULT_SAMPLES["di-gather"]
+
+    @property
+    def gathers(self) -> bool:
+        """True when the bake is a pre-pass plus a gather pass."""
+        return self.prepass_samples is not None
+
+    def prepass(self) -> Recipe:
+        """The pre-pass: the (B-1)-bounce path-traced bake, with its own random numbers."""
+        if not self.gathers:
+            raise BakeError("this recipe has no pre-pass (it does not gather)")
+        m = self.model
+        prev = DiffuseInterreflection(m.bounces - 1, m.albedo, m.sky, m.sun)  # type: ignore[union-attr]
+        seed = int(hash_key(self.seed, 1, 0x50524550, 0)) & (2**63 - 1)
+        return Recipe(prev, self.resolution, self.prepass_samples, "path", None, seed,
+                      self.parametrization, self.sampler)
+
+    def params(self, version: bool = True) -> dict[str, Any]:
+        """The bake's parameters as written into PLTs and stores (JSON-able, flat: the
+        model's own fields first, "model": "ao"|"di", ..., then the sampling, and
+        ``luxel_version`` unless ``version=False``: a store records the version itself, so
+        that a newer luxel may resume)."""
+        d = {**self.model.to_dict(), "resolution": self.resolution, "samples": self.samples,
+             "seed": self.seed, "parametrization": self.parametrization,
+             "sampler": self.sampler}
+        if self.estimator is not None:
+            d["estimator"] = self.estimator
+            if self.estimator == "gather":
+                d["prepass_samples"] = self.prepass_samples
+        if version:
+            from .. import __version__
+
+            d["luxel_version"] = __version__
+        return d
+
+    @classmethod
+    def from_params(cls, params: dict[str, Any]) -> Recipe:
+        """The recipe of recorded parameters (:meth:`params`, e.g. a store's
+        ``plt_status(k)["params"]``); a store made before the gather existed recorded no
+        estimator for diffuse interreflection: it path-traced."""
+        d = dict(params)
+        est = d.get("estimator")
+        if d.get("model") == "di" and est is None:
+            est = "path"
+        return cls(model_from_dict(d), d["resolution"], d["samples"], est,
+                   d.get("prepass_samples"), d.get("seed", 0),
+                   d.get("parametrization", "latlong"), d.get("sampler", "sobol"))
+
+    def with_sampling(self, samples: int | None, estimator: str | None,
+                      prepass_samples: int | None) -> Recipe:
+        """This recipe with other sampling (None: the default for the model), validated."""
+        return replace(self, samples=samples, estimator=estimator,
+                       prepass_samples=prepass_samples)
+
+
+#: The recipe's fields, in order (for the keyword forms of bake, bake_frame, bake_to_store).
+RECIPE_FIELDS = tuple(f.name for f in fields(Recipe))
+
+
+def recipe_of(model_or_recipe: Model | Recipe, **kw: Any) -> Recipe:
+    """``model_or_recipe`` as a Recipe: a Recipe as it is (the keyword arguments must then
+    be at their defaults, so that nothing given is silently ignored), else
+    ``Recipe(model, **kw)``."""
+    if isinstance(model_or_recipe, Recipe):
+        defaults = {f.name: f.default for f in fields(Recipe)}
+        given = sorted(k for k, v in kw.items() if v != defaults[k])
+        if given:
+            raise BakeError(f"give a Recipe or its parameters, not both (also given: "
+                            f"{', '.join(given)})")
+        return model_or_recipe
+    return Recipe(model_or_recipe, **kw)
