@@ -7,9 +7,8 @@ trigonometry per sample (measured: 46 -> ~15 ns of sampling and geometry per sam
 texel is still an unbiased estimate (the set is randomised per particle), and the result does
 not depend on the thread count or the chunk size.
 
-Secondary rays test the origin particle's nearest neighbours first, in one branch-free loop
-over contiguous arrays (accel/_neighbours.py), and walk the acceleration structure only when
-no neighbour settles the query.
+Secondary rays test the origin particle's nearest neighbours first (``_neighbour_rays``) and
+walk the acceleration structure only when no neighbour settles the query.
 """
 
 from __future__ import annotations
@@ -23,9 +22,11 @@ from typing import NamedTuple
 
 from .._rng import hash_key, uniform
 from .._sampling import sobol4_scrambled
-from .._sphere import ON_SURFACE, bilinear_taps, onb, ray_sphere, row_z_bounds
-from ..accel import any_hit, closest_hit
+from .._sphere import bilinear_taps, onb, row_z_bounds
+from ..accel import any_hit
 from ..config import njit, pjit
+from ._neighbour_rays import BURIED, nb_blocked, nearest, sun_visible
+
 
 class Sampling(NamedTuple):
     """How a chunk kernel samples: textures ``h`` x ``w`` in parametrization ``param`` (the
@@ -58,8 +59,6 @@ class Light(NamedTuple):
 SAMPLER_SOBOL = 0
 SAMPLER_RANDOM = 1
 TWO_PI = 2.0 * math.pi
-#: ``_nearest``'s answer for a ray starting inside another sphere (the point gets no light).
-BURIED = -2
 
 
 @njit
@@ -69,88 +68,6 @@ def _sample4(table, key, k, sampler, m):
     base = np.uint64(4 * k)
     return (uniform(key, base), uniform(key, base + np.uint64(1)),
             uniform(key, base + np.uint64(2)), uniform(key, base + np.uint64(3)))
-
-
-@njit
-def _nb_blocked(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz, tmax):
-    """Does the ray (origin o relative to the owner's centre, unit d) meet one of the
-    neighbours s..e at 0 <= t < tmax? Branch-free over the list so that it vectorises
-    (stopping early after blocks of 8 measured no faster)."""
-    cnt = 0
-    for k in range(s, e):
-        ax = ndx[k] - ox
-        ay = ndy[k] - oy
-        az = ndz[k] - oz
-        b = ax * dx + ay * dy + az * dz
-        c = ax * ax + ay * ay + az * az - nr[k] * nr[k]
-        disc = b * b - c
-        t0 = b - math.sqrt(max(disc, 0.0))
-        # Inside (beyond the surface tolerance of ray_sphere), or ahead within tmax.
-        cnt += (disc >= 0.0) & ((c <= -ON_SURFACE * nr[k] * nr[k]) | ((b > 0.0) & (t0 < tmax)))
-    return cnt > 0
-
-
-@njit
-def _nb_nearest(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz):
-    """(list position, t, buried) of the nearest neighbour hit (origin relative to the owner),
-    or (-1, inf, buried); ``buried``: the origin lies inside one of the neighbours.
-
-    One pass with the cheap form of the root, then the stable form for the winner only.
-    """
-    best = math.inf
-    bk = -1
-    buried = False
-    for k in range(s, e):
-        ax = ndx[k] - ox
-        ay = ndy[k] - oy
-        az = ndz[k] - oz
-        b = ax * dx + ay * dy + az * dz
-        c = ax * ax + ay * ay + az * az - nr[k] * nr[k]
-        disc = b * b - c
-        inside = c <= -ON_SURFACE * nr[k] * nr[k]
-        buried |= inside
-        if disc < 0.0 or (not inside and b <= 0.0):
-            continue
-        sq = math.sqrt(disc)
-        t = b + sq if inside else max(b - sq, 0.0)
-        if t < best:
-            best = t
-            bk = k
-    if bk < 0:
-        return -1, math.inf, buried
-    return bk, ray_sphere(ndx[bk], ndy[bk], ndz[bk], nr[bk], ox, oy, oz, dx, dy, dz), buried
-
-
-@njit
-def _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, cur, ox, oy, oz, dx, dy, dz):
-    """Nearest sphere other than ``cur`` hit from o (relative to cur's centre): (index, t),
-    (-1, inf) when the ray escapes, and (BURIED, 0) when o lies inside a sphere of cur's
-    neighbour list (every sphere overlapping cur is in it: the lists keep the nearest
-    first). A caller must still check whether o is inside the sphere hit (a list cut short)."""
-    cx = np.float64(acc.centers[cur, 0])
-    cy = np.float64(acc.centers[cur, 1])
-    cz = np.float64(acc.centers[cur, 2])
-    k, t, buried = _nb_nearest(ndx, ndy, ndz, nr, nbs[cur], nbs[cur + 1], ox, oy, oz, dx, dy,
-                               dz)
-    if buried:
-        return BURIED, 0.0
-    q = -1
-    if k >= 0:
-        q = nbi[k]
-        # Exact without the structure when the whole segment [o, o + t d] stays within
-        # r_cur + reach of cur's centre: a sphere meeting it there is within r_cur + r_q +
-        # reach of that centre, i.e. in the list (a weaker condition than t <= reach for
-        # rays leaving at a slant).
-        ex = ox + t * dx
-        ey = oy + t * dy
-        ez = oz + t * dz
-        lim = np.float64(acc.radii[cur]) + reach
-        if complete[cur] and ex * ex + ey * ey + ez * ez <= lim * lim:
-            return q, t
-    i, t2 = closest_hit(acc, cx + ox, cy + oy, cz + oz, dx, dy, dz, t, cur)
-    if i < 0:
-        return q, t
-    return i, t2
 
 
 @njit
@@ -214,16 +131,6 @@ def _to_world(lx, ly, lz, nx, ny, nz):
             lx * tz + ly * bz + lz * nz)
 
 
-@njit(inline="always")
-def _sun_visible(acc, ndx, ndy, ndz, nr, nbs, cur, ox, oy, oz, sx, sy, sz):
-    """Is the sun (unit direction s) unblocked from o (relative to cur's centre)?"""
-    if _nb_blocked(ndx, ndy, ndz, nr, nbs[cur], nbs[cur + 1], ox, oy, oz, sx, sy, sz, math.inf):
-        return False
-    return not any_hit(acc, np.float64(acc.centers[cur, 0]) + ox,
-                       np.float64(acc.centers[cur, 1]) + oy,
-                       np.float64(acc.centers[cur, 2]) + oz, sx, sy, sz, math.inf, cur)
-
-
 @njit
 def _m_bits(samples):
     m = 0
@@ -267,7 +174,7 @@ def ao_chunk(acc, nb, start, stop, smp, max_distance, out):
                     ox = r * nx
                     oy = r * ny
                     oz = r * nz
-                    if _nb_blocked(ndx, ndy, ndz, nr, s_, e_, ox, oy, oz, dx, dy, dz,
+                    if nb_blocked(ndx, ndy, ndz, nr, s_, e_, ox, oy, oz, dx, dy, dz,
                                    max_distance):
                         continue
                     if not any_hit(acc, cx + ox, cy + oy, cz + oz, dx, dy, dz, max_distance, p):
@@ -329,7 +236,7 @@ def di_chunk(acc, nb, start, stop, smp, light, out, rays):
                             ndots = nx * sx + ny * sy + nz * sz
                             if ndots > 0.0:
                                 nrays += 1
-                                if _sun_visible(acc, ndx, ndy, ndz, nr, nbs, cur, ox, oy, oz,
+                                if sun_visible(acc, ndx, ndy, ndz, nr, nbs, cur, ox, oy, oz,
                                                 sx, sy, sz):
                                     total += beta * sun_term * ndots
                         if d > 0:
@@ -341,7 +248,7 @@ def di_chunk(acc, nb, start, stop, smp, light, out, rays):
                         if d == bounces:
                             # The last ray only has to tell sky from not-sky: any hit will do
                             # (a buried origin counts as blocked, as it should).
-                            if not _nb_blocked(ndx, ndy, ndz, nr, nbs[cur], nbs[cur + 1],
+                            if not nb_blocked(ndx, ndy, ndz, nr, nbs[cur], nbs[cur + 1],
                                                ox, oy, oz, dx, dy, dz, inf):
                                 if not any_hit(acc, np.float64(centers[cur, 0]) + ox,
                                                np.float64(centers[cur, 1]) + oy,
@@ -349,7 +256,7 @@ def di_chunk(acc, nb, start, stop, smp, light, out, rays):
                                                dx, dy, dz, inf, cur):
                                     total += beta * sky_term
                             break
-                        hit, th = _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach,
+                        hit, th = nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach,
                                            cur, ox, oy, oz, dx, dy, dz)
                         if hit == BURIED:
                             break
@@ -424,11 +331,11 @@ def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays):
                         ndots = nx * sx + ny * sy + nz * sz
                         if ndots > 0.0:
                             nrays += 1
-                            if _sun_visible(acc, ndx, ndy, ndz, nr, nbs, p, ox, oy, oz,
+                            if sun_visible(acc, ndx, ndy, ndz, nr, nbs, p, ox, oy, oz,
                                             sx, sy, sz):
                                 total += sun_term * ndots
                     nrays += 1
-                    hit, th = _nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, p,
+                    hit, th = nearest(acc, nbs, nbi, ndx, ndy, ndz, nr, complete, reach, p,
                                        ox, oy, oz, dx, dy, dz)
                     if hit == BURIED:
                         continue

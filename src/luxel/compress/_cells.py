@@ -134,8 +134,10 @@ def cells_level(X: np.ndarray, n: np.ndarray, K: int | None, max_sse: float, cel
 
 
 @njit
-def _wmeans(X, w, lab, K):
-    """(K, d) weighted means and (K,) total weights of the rows of X by label."""
+def weighted_means(X, w, lab, K):
+    """(K, d) float64 weighted means and (K,) total weights of the rows of X (U, d) with
+    weights w (U,) by label lab (U,) in 0..K-1 (the codebook of a labelling; shared by the
+    multilevel cells and the VQ's final codebook)."""
     s = np.zeros((K, X.shape[1]))
     tot = np.zeros(K)
     for i in range(X.shape[0]):
@@ -172,5 +174,5 @@ def cells_vq(X: np.ndarray, n: np.ndarray, K: int | None, max_sse: float, cell: 
         k = int(sub.max()) + 1
         if k == cur or limited or (K is not None and k <= K) or k == 1:
             break
-        pts, wts = _wmeans(pts, wts, sub, k)
+        pts, wts = weighted_means(pts, wts, sub, k)
     return lab

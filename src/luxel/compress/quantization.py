@@ -18,8 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import njit
-from ._cells import cells_vq
+from ._cells import cells_vq, weighted_means
 from ._common import CompressError, Decodes, check_textures, zero_mask
 from ._pnn import labels_from_merges, pnn
 from .metrics import Metrics, measure
@@ -92,22 +91,6 @@ class VQ(Decodes):
         scale = float(arrays["scale"]) if "scale" in arrays else None
         return cls(codebook=np.asarray(arrays["codebook"]), index=np.asarray(arrays["index"]),
                    zero_code=bool(arrays["zero_code"]), method=method, scale=scale)
-
-
-@njit
-def _centroids(u, w, lab, K):
-    """(K, D) float64 weighted means of the rows of u (U, D) by label."""
-    s = np.zeros((K, u.shape[1]))
-    tot = np.zeros(K)
-    for i in range(u.shape[0]):
-        k = lab[i]
-        tot[k] += w[i]
-        for q in range(u.shape[1]):
-            s[k, q] += w[i] * u[i, q]
-    for k in range(K):
-        for q in range(u.shape[1]):
-            s[k, q] /= tot[k]
-    return s
 
 
 def _target_size(n_all: int, size, ratio, max_distortion) -> int | None:
@@ -208,7 +191,7 @@ def vq(textures: np.ndarray, size: int | None = None, ratio: float | None = None
         lab = cells_vq(X, w.copy(), Kn, max_sse, int(cell))
     del X
     k_found = int(lab.max()) + 1
-    cb = _centroids(u, w, lab, k_found).astype(np.float32)
+    cb = weighted_means(u, w, lab, k_found)[0].astype(np.float32)
     K_all = k_found + int(has_zero)
     book = np.zeros((K_all, D), dtype=np.float32)
     book[int(has_zero):] = cb
