@@ -211,7 +211,7 @@ def test_store_representations(store):
     st = luxel.open(store)
     f = st.scene[0]
     cam = luxel.Camera.fit(f, width=64, height=48)
-    tex, _ = st.plts(0)
+    tex = st.plts(0).textures
     raw = luxel.render(st, cam, "plt")
     # Raw store textures stay uint8 codes; the image equals rendering the decoded floats.
     np.testing.assert_allclose(raw, luxel.render(f, cam, "plt", plts=tex), atol=2e-6)
