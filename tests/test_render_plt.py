@@ -198,7 +198,7 @@ def test_representations_render_as_their_decode():
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
     from luxel import store as lstore
-    from luxel.baking._driver import bake_to_store
+    from luxel.baking import bake_to_store
 
     path = tmp_path_factory.mktemp("plt") / "s.zarr"
     lstore.create(path, examples.cracked_block(8, 8, 6, seed=2))
@@ -211,7 +211,7 @@ def test_store_representations(store):
     st = luxel.open(store)
     f = st.scene[0]
     cam = luxel.Camera.fit(f, width=64, height=48)
-    tex, _ = st.plts(0)
+    tex = st.plts(0).textures
     raw = luxel.render(st, cam, "plt")
     # Raw store textures stay uint8 codes; the image equals rendering the decoded floats.
     np.testing.assert_allclose(raw, luxel.render(f, cam, "plt", plts=tex), atol=2e-6)
