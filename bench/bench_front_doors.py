@@ -47,7 +47,7 @@ def columns(st, rep_pca: str | None) -> dict:
     from luxel.compress import load_rep
 
     f = st.scene[0]
-    tex32 = st.plts(0)[0]
+    tex32 = st.plts(0).textures
     tex64 = tex32.astype(np.float64)
     plts = PLTs(tex32, {"parametrization": "latlong"}, (0,))
     r = Renderer(st)

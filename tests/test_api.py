@@ -107,6 +107,8 @@ def test_old_spellings_warn_and_are_the_new_objects():
     with pytest.warns(DeprecationWarning):
         from luxel.render.diff import diff
     assert diff is luxel.rendering.diff
+    with pytest.warns(DeprecationWarning, match="luxel.cli.bake.prepare_store"):
+        assert luxel.bake.prepare_store is luxel.cli.bake.prepare_store
 
 
 def test_friendly_functions_do_not_warn():
@@ -117,6 +119,8 @@ def test_friendly_functions_do_not_warn():
         img = luxel.render(f, cam, "phong")
         plts = luxel.bake(f, luxel.AmbientOcclusion(), resolution=4, samples=2, progress=False)
     assert img.shape == (12, 16, 3) and plts.textures.shape == (64, 4, 4)
+    assert isinstance(plts, luxel.PLTs) and plts.params["samples"] == 2
+    assert luxel.Recipe(luxel.AmbientOcclusion()).samples == 22
     assert inspect.signature(luxel.render).parameters["shading"].default == "phong"
     assert "Render one frame" in luxel.render.__doc__
 

@@ -38,7 +38,7 @@ def test_renderer_equals_render(baked, shading):
         want = luxel.render(st, cam, shading, supersample=2, **kw)
         np.testing.assert_array_equal(r.render(cam, shading, supersample=2, **kw), want)
     if shading == "plt":
-        tex = st.plts(0)[0]
+        tex = st.plts(0).textures
         np.testing.assert_allclose(Renderer(f).render(cam, "plt", plts=tex),
                                    r.render(cam, "plt"), atol=2e-6)
 
@@ -81,7 +81,7 @@ def test_arrays_are_converted_once_and_whole_changes_seen(baked, monkeypatch):
     monkeypatch.setattr(renderer, "plt_source", lambda *a, **k: calls.append(1) or real(*a, **k))
     st = luxel.open(baked)
     f = st.scene[0]
-    tex = st.plts(0)[0].astype(np.float64)  # converted to float32 by the renderer
+    tex = st.plts(0).textures.astype(np.float64)  # converted to float32 by the renderer
     cam = _cam(f)
     a = luxel.render(f, cam, "plt", plts=tex).copy()
     luxel.render(f, cam, "plt", plts=tex)

@@ -158,7 +158,7 @@ def test_webgl_plt_equal_area_matches_cpu_renderer(browser, tmp_path_factory):
     # Read as lat-long, the same textures would land elsewhere: the parametrization matters.
     from luxel.rendering import plt_source
 
-    wrong, _ = cpu(st, "plt", plts=plt_source(st.plts(0)[0], parametrization="latlong"))
+    wrong, _ = cpu(st, "plt", plts=plt_source(st.plts(0).textures, parametrization="latlong"))
     assert compare(gl, wrong, fg)["mean"] > 3 * c["mean"] + 0.5
 
 

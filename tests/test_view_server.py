@@ -122,7 +122,7 @@ def test_textures_decode_to_the_representation(server, store_path, rep):
     from luxel.compress.store import load_rep
 
     st = luxel.open(store_path)
-    want = st.plts(0)[0] if rep == "raw" else load_rep(st, 0, rep).decode()
+    want = st.plts(0).textures if rep == "raw" else load_rep(st, 0, rep).decode()
     _, _, meta = get(server, f"/api/frame/0/tex/{rep}/meta")
     meta = json.loads(meta)
     p, tx, ty = meta["res"] + 2, 7, 5

@@ -20,7 +20,9 @@ Scenes and files
 Acceleration
     :func:`luxel.accel.build` — grid/BVH over spheres; closest-hit and any-hit ray queries
 Baking (precomputed luminance textures)
-    :func:`bake` — in memory; :func:`luxel.baking.bake_to_store` — into a store, resumable
+    :class:`Recipe` — how to bake (model, resolution, samples, estimator, seed, ...), validated
+    when made, recorded in every store; :func:`bake` — in memory, returns :class:`PLTs`;
+    :func:`luxel.baking.bake_to_store` — into a store, resumable
     :class:`AmbientOcclusion`, :class:`DiffuseInterreflection`, :class:`Sun` — shading models
 Store
     :func:`open` — a Zarr v3 store holding the scene, PLTs and compressed representations
@@ -52,15 +54,15 @@ from __future__ import annotations
 import importlib as _importlib
 
 from . import errors
-from .baking import bake
+from .baking import PLTs, Recipe, bake
 from .baking.models import AmbientOcclusion, DiffuseInterreflection, Sun
 from .rendering import Camera, Phong, render, write_npy, write_png
 from .scene import Frame, Scene, examples
 
 __version__ = "0.3.0"
 
-__all__ = ["AmbientOcclusion", "Camera", "DiffuseInterreflection", "Frame", "Phong", "Scene",
-           "Sun", "bake", "errors", "examples", "from_ase", "from_mdanalysis", "from_mdtraj",
+__all__ = ["AmbientOcclusion", "Camera", "DiffuseInterreflection", "Frame", "PLTs", "Phong",
+           "Recipe", "Scene", "Sun", "bake", "errors", "examples", "from_ase", "from_mdanalysis", "from_mdtraj",
            "from_ovito", "open", "read", "render", "show", "write_npy", "write_png", "__version__"]
 
 #: Subpackages and modules reachable as attributes after ``import luxel``, imported on first

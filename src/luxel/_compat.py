@@ -40,6 +40,8 @@ MODULES = {
     "luxel.compress.pca": ("luxel.compress.principal", "luxel.compress:pca"),
     "luxel.compress.cull": ("luxel.compress.culling", "luxel.compress:cull"),
 }
+#: Names of an old module that moved elsewhere (old module -> name -> "module:name").
+MOVED = {"luxel.bake": {"prepare_store": "luxel.cli.bake:prepare_store"}}
 #: The release that removes the old spellings.
 REMOVED_IN = "0.4"
 
@@ -70,6 +72,11 @@ class CallableModule(types.ModuleType):
         if name.startswith("__") and name.endswith("__"):
             raise AttributeError(name)
         new = self.__dict__["_new"]
+        moved = MOVED.get(self.__name__, {}).get(name)
+        if moved is not None:
+            mod, attr = moved.split(":")
+            _warn(f"{self.__name__}.{name}", f"{mod}.{attr}")
+            return getattr(importlib.import_module(mod), attr)
         _warn(f"{self.__name__}.{name}", f"{new}.{name}")
         mod = importlib.import_module(new)
         try:

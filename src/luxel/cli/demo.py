@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     for rep in ("raw", "vq4", "pca8"):
         pngs.append(write_png(out / f"cracked_block_plt_{rep}.png",
                               render(st, cam, "plt", plts=rep, supersample=2)))
-    pp = st.plts(0)[1]
+    pp = st.plts(0).params
     smp = (f"{pp['prepass_samples']} + {pp['samples']}" if pp.get("prepass_samples")
            else str(pp["samples"]))
     print(f"luxel demo: {len(f)} particles baked (diffuse interreflection, 3 bounces, "

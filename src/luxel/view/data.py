@@ -316,7 +316,7 @@ class Source:
         n = int(st["n"])
         if rep == "raw":
             # The stored codes as they are (a quarter of the float32 memory: 256 MB at 1M).
-            tiles, _ = self.store.plts(k, decode=False)
+            tiles = self.store.plts(k, decode=False).textures
             return Textures("atlas", res, param, tiles, np.arange(n, dtype=np.uint32),
                             factor if u8 else 1.0)
         obj = load_rep(self.store, k, rep)
