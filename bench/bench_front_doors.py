@@ -63,6 +63,8 @@ def columns(st, rep_pca: str | None) -> dict:
         "prepared: Renderer(store).render(cam, 'plt', out=buf)  [baseline]":
             lambda c: r.render(c, "plt", out=buf(c)),
         "luxel.render(store, cam, 'plt')": lambda c: luxel.render(st, c, "plt"),
+        "luxel.render(luxel.open(path), cam, 'plt'), opened per call":
+            lambda c: luxel.render(luxel.open(st.path), c, "plt"),
         "luxel.render(store, cam, 'plt', out=buf)": lambda c: luxel.render(st, c, "plt",
                                                                           out=buf(c)),
         "luxel.render(frame, cam, 'plt', plts=float32 array)":
@@ -112,6 +114,8 @@ def _columns_02(st, rep_pca: str | None) -> dict:
         "prepared: Renderer(store).render(cam, 'plt', out=buf)  [baseline]":
             lambda c: lr.render(f, c, "plt", plts=src, out=buf(c)),
         "luxel.render(store, cam, 'plt')": lambda c: lr.render(st, c, "plt"),
+        "luxel.render(luxel.open(path), cam, 'plt'), opened per call":
+            lambda c: lr.render(luxel.open(st.path), c, "plt"),
         "luxel.render(store, cam, 'plt', out=buf)": lambda c: lr.render(st, c, "plt", out=buf(c)),
         "luxel.render(frame, cam, 'plt', plts=float32 array)":
             lambda c: lr.render(f, c, "plt", plts=tex32),

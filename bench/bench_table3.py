@@ -101,7 +101,8 @@ def speed(root: Path, sizes: list[str], frames: int, size: int, block: int = 10)
     print(f"# machine: {machine()}")
     print(f"# {frames}-frame orbit, {size}x{size}, fitted camera, {luxel.config.get_threads()} "
           f"threads; columns interleaved in blocks of {block} frames; each column is the "
-          "documented call luxel.render(luxel.open(store), camera, shading, plts=REP)")
+          "documented call luxel.render(store, camera, shading, plts=REP) on the store "
+          "opened once with luxel.open")
     rows = []
     for key in sizes:
         st = luxel.open(_store_path(root, key))

@@ -13,3 +13,12 @@ def _restore_threads():
     n = get_threads()
     yield
     set_threads(n)
+
+
+@pytest.fixture(autouse=True)
+def _forget_renderers():
+    """Each test starts without the Renderers luxel.render kept for earlier tests' frames."""
+    yield
+    from luxel.rendering import forget
+
+    forget()

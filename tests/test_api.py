@@ -157,7 +157,6 @@ def test_a_shading_added_through_the_table_renders_from_the_cli(tmp_path, monkey
     from luxel.rendering import Shading, register, shadings
 
     monkeypatch.setattr(shadings, "SHADINGS", dict(shadings.SHADINGS))
-    monkeypatch.setattr(luxel.rendering, "SHADINGS", shadings.SHADINGS)
     register(Shading("toy-depth", "grey by depth", _toy))
     f = luxel.examples.cube4()[0]
     src = tmp_path / "cube.npz"
@@ -181,7 +180,6 @@ def test_option_applicability_comes_from_the_table(tmp_path, monkeypatch, capsys
     from luxel.rendering import Shading, register, shadings
 
     monkeypatch.setattr(shadings, "SHADINGS", dict(shadings.SHADINGS))
-    monkeypatch.setattr(luxel.rendering, "SHADINGS", shadings.SHADINGS)
     register(Shading("toy-lit", "lit toy", _toy, lit=True))
     f = luxel.examples.cube4()[0]
     src = tmp_path / "cube.npz"
@@ -192,3 +190,23 @@ def test_option_applicability_comes_from_the_table(tmp_path, monkeypatch, capsys
     assert "--samples apply to --shading reference-ao/reference-di" in capsys.readouterr().err
     assert main(["render", str(src), "--shading", "toy-lit", "--light", "0,1,1", "--size",
                  "8x8", "-o", str(tmp_path / "l.png"), "-q"]) == 0
+
+
+def test_old_module_spellings_never_replace_functions_and_pickle_as_them():
+    import copy
+    import pickle
+
+    with pytest.warns(DeprecationWarning):
+        from luxel.compress.vq import VQ  # noqa: F401 - 0.2's spelling of the module
+    import luxel.compress.pca  # noqa: F401
+
+    assert inspect.isfunction(luxel.compress.vq) and inspect.isfunction(luxel.compress.pca)
+    for alias, fn in ((luxel.render, luxel.rendering.render), (luxel.bake, luxel.baking.bake)):
+        assert pickle.loads(pickle.dumps(alias)) is fn
+        assert copy.deepcopy(alias) is alias and copy.copy(alias) is alias
+    with pytest.warns(DeprecationWarning, match="renderer_for"):
+        acc = luxel.render.accel_for(luxel.examples.cube4()[0])
+    assert len(acc.radii) == 64
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        dir(luxel.render)  # lists nothing deprecated: help() and inspect do not warn

@@ -123,3 +123,29 @@ def test_a_store_made_again_at_the_same_path_is_another_store(tmp_path):
         assert len(renderer_for(st).frame) == st.frame_n(0)
         img = luxel.render(st, _cam(st.scene[0]), "plt")
         np.testing.assert_array_equal(img, Renderer(st).render(_cam(st.scene[0]), "plt"))
+
+
+def test_multi_frame_plts_render_their_frame():
+    scene = luxel.Scene([examples.cube4()[0], luxel.Frame(examples.cube4()[0].positions * 1.01,
+                                                          examples.cube4()[0].radii)])
+    plts = luxel.bake(scene, luxel.AmbientOcclusion(), resolution=4, samples=2, frames=[1],
+                      progress=False)
+    cam = _cam(scene[1])
+    img = luxel.render(scene, cam, "plt", frame=1, plts=plts)
+    np.testing.assert_array_equal(img, Renderer(scene, 1).render(cam, "plt", plts=plts))
+    one = luxel.bake(scene[1], luxel.AmbientOcclusion(), resolution=4, samples=2,
+                     progress=False)  # baked from the frame itself: its frame 0
+    np.testing.assert_array_equal(luxel.render(scene, cam, "plt", frame=1, plts=one), img)
+
+
+def test_threads_render_one_renderer_at_once(baked):
+    from concurrent.futures import ThreadPoolExecutor
+
+    st = luxel.open(baked)
+    r = Renderer(st)
+    cams = _cam(st.scene[0]).orbit(6)
+    want = [r.render(c, "plt", threads=1) for c in cams]
+    with ThreadPoolExecutor(3) as ex:
+        got = list(ex.map(lambda c: r.render(c, "plt", threads=1), cams))
+    for a, b in zip(want, got):
+        np.testing.assert_array_equal(a, b)

@@ -34,7 +34,7 @@ Rendering
     textures, raw / VQ / PCA) / ``reference-ao`` / ``reference-di`` (per-pixel Monte Carlo)
     :class:`Phong` — shading parameters
     :func:`write_png`, :func:`write_npy` — image output (8-bit sRGB / linear float32)
-    :func:`luxel.rendering.comparison` — RMSE, PSNR, SSIM of two images over their foreground
+    :func:`luxel.rendering.diff` (:mod:`luxel.rendering.comparison`) — RMSE, PSNR, SSIM of two images over their foreground
 Viewer
     :func:`luxel.view.serve` (``luxel view``) — the WebGL2 viewer in the browser
     :func:`show` — the same viewer in a Jupyter notebook
@@ -52,6 +52,7 @@ Renamed in 0.3 (the old spellings work until 0.4, with a DeprecationWarning)
 from __future__ import annotations
 
 import importlib as _importlib
+import sys as _sys
 
 from . import errors
 from .baking import PLTs, Recipe, bake
@@ -143,4 +144,4 @@ def show(data, height=600, **options):
 # luxel.rendering, still callable as the functions (until 0.4; see _compat.py).
 from . import _compat  # noqa: E402
 
-_compat.install(__import__(__name__))
+_compat.install(_sys.modules[__name__])

@@ -8,16 +8,20 @@ modules whose names their own functions shadowed (``luxel.compress.vq`` ->
 
 So that code written for 0.2 keeps running for one release:
 
-* ``luxel.bake`` and ``luxel.render`` are *callable* module objects: calling them is the
-  top-level function (no warning: that is the spelling to keep); reading an attribute
+* Each old module name is a *callable* module object, registered in ``sys.modules`` when
+  luxel is imported: calling it is the function of that name (no warning: ``luxel.render(...)``
+  and ``luxel.compress.vq(...)`` are the spellings to keep); reading an attribute
   (``luxel.bake.bake_to_store``) forwards to the new module with a DeprecationWarning.
-  Being modules in ``sys.modules``, ``import luxel.bake`` and ``from luxel.bake import X``
-  work too, and an import can no longer replace the function by the module.
+  Being in ``sys.modules`` already, ``import luxel.compress.vq`` or ``from luxel.bake import
+  X`` never makes the import system replace a function by a module. The objects pickle and
+  copy as the function they stand for.
 * ``import luxel.bake.models`` / ``from luxel.render.colors import ...`` (any submodule) are
-  answered by a meta-path finder with the new module object itself (one module, one set
-  of classes), with a DeprecationWarning.
+  answered by a meta-path finder with the new module object itself (one module, one set of
+  classes), with a DeprecationWarning.
+* Names that 0.2 exported and 0.3 moved or replaced (:data:`MOVED`) forward to their new
+  home, with a DeprecationWarning.
 
-Remove this module (and its two registrations in ``luxel/__init__.py``) in luxel 0.4.
+Remove this module (and its registration at the end of ``luxel/__init__.py``) in luxel 0.4.
 """
 
 from __future__ import annotations
@@ -25,58 +29,113 @@ from __future__ import annotations
 import importlib
 import importlib.abc
 import importlib.machinery
-import inspect
 import sys
 import types
 import warnings
-from collections.abc import Callable
+from typing import Any
 
 #: Old package prefix -> new one (every submodule follows).
 PACKAGES = {"luxel.bake": "luxel.baking", "luxel.render": "luxel.rendering"}
 #: Old module -> (new module, "module:function" whose name it shared, called by the alias).
 MODULES = {
+    "luxel.bake": ("luxel.baking", "luxel.baking:bake"),
+    "luxel.render": ("luxel.rendering", "luxel.rendering:render"),
     "luxel.render.diff": ("luxel.rendering.comparison", "luxel.rendering:diff"),
     "luxel.compress.vq": ("luxel.compress.quantization", "luxel.compress:vq"),
     "luxel.compress.pca": ("luxel.compress.principal", "luxel.compress:pca"),
     "luxel.compress.cull": ("luxel.compress.culling", "luxel.compress:cull"),
 }
-#: Names of an old module that moved elsewhere (old module -> name -> "module:name").
-MOVED = {"luxel.bake": {"prepare_store": "luxel.cli.bake:prepare_store"}}
+#: Names of an old module that moved elsewhere: old module -> name -> ("module:name" of what
+#: answers it, the spelling to use instead).
+MOVED = {
+    "luxel.bake": {"prepare_store": ("luxel.cli.bake:prepare_store",
+                                     "luxel.cli.bake.prepare_store")},
+    "luxel.render": {"accel_for": ("luxel._compat:accel_for",
+                                   "luxel.rendering.renderer_for(frame).accel"),
+                     "bricks_for": ("luxel._compat:bricks_for",
+                                    "luxel.rendering.renderer_for(frame).bricks")},
+}
 #: The release that removes the old spellings.
 REMOVED_IN = "0.4"
 
 
-def _warn(old: str, new: str) -> None:
+def _warn(old: str, new: str, stacklevel: int = 3) -> None:
     warnings.warn(f"{old} is deprecated since luxel 0.3 and goes in {REMOVED_IN}; use {new}",
-                  DeprecationWarning, stacklevel=3)
+                  DeprecationWarning, stacklevel=stacklevel)
+
+
+def _resolve(spec: str) -> Any:
+    mod, name = spec.split(":")
+    return getattr(importlib.import_module(mod), name)
+
+
+def accel_for(frame):
+    """0.2's ``luxel.render.accel_for``: the frame's acceleration structure (now
+    ``luxel.rendering.renderer_for(frame).accel``)."""
+    from .rendering import renderer_for
+
+    return renderer_for(frame).accel
+
+
+def bricks_for(frame):
+    """0.2's ``luxel.render.bricks_for``: the frame's splatting bricks (now
+    ``luxel.rendering.renderer_for(frame).bricks``)."""
+    from .rendering import renderer_for
+
+    return renderer_for(frame).bricks
 
 
 class CallableModule(types.ModuleType):
     """A deprecated module name that is also the function of the same name.
 
-    Calling it calls ``function`` (no warning); ``alias.NAME`` is ``new.NAME`` (a
-    DeprecationWarning), importing ``new.NAME`` when it is a submodule not yet imported.
+    Calling it calls the function (no warning); ``alias.NAME`` is ``new.NAME`` (a
+    DeprecationWarning), importing ``new.NAME`` when it is a submodule not yet imported. The
+    function is found on first use (``"module:function"``), so registering the alias imports
+    nothing.
     """
 
-    def __init__(self, old: str, new: str, function: Callable) -> None:
-        super().__init__(old, function.__doc__)
-        self.__dict__["_new"] = new
-        self.__dict__["_function"] = function
-        self.__wrapped__ = function  # inspect.signature and help() see the function
-        self.__path__: list[str] = []  # a package: `import old.sub` reaches the finder
+    def __init__(self, old: str, new: str, function: str) -> None:
+        super().__init__(old)
+        d = self.__dict__
+        d["_new"], d["_spec"] = new, function
+        d["__path__"] = []  # a package: `import old.sub` reaches the finder
+        d["__spec__"] = importlib.machinery.ModuleSpec(old, None, is_package=True)
+
+    def _fn(self):
+        d = self.__dict__
+        if "_function" not in d:
+            d["_function"] = _resolve(d["_spec"])
+        return d["_function"]
 
     def __call__(self, *args, **kwargs):
-        return self.__dict__["_function"](*args, **kwargs)
+        return self._fn()(*args, **kwargs)
+
+    # inspect.signature(), help() and copies see the function.
+    @property
+    def __wrapped__(self):
+        return self._fn()
+
+    @property
+    def __doc__(self):  # type: ignore[override]
+        return self._fn().__doc__
+
+    def __reduce__(self):
+        return (_resolve, (self.__dict__["_spec"],))
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
 
     def __getattr__(self, name: str):
-        if name.startswith("__") and name.endswith("__"):
+        if name.startswith("_"):  # dunders and private names are not old public spellings
             raise AttributeError(name)
         new = self.__dict__["_new"]
         moved = MOVED.get(self.__name__, {}).get(name)
         if moved is not None:
-            mod, attr = moved.split(":")
-            _warn(f"{self.__name__}.{name}", f"{mod}.{attr}")
-            return getattr(importlib.import_module(mod), attr)
+            _warn(f"{self.__name__}.{name}", moved[1])
+            return _resolve(moved[0])
         _warn(f"{self.__name__}.{name}", f"{new}.{name}")
         mod = importlib.import_module(new)
         try:
@@ -88,12 +147,14 @@ class CallableModule(types.ModuleType):
                 raise AttributeError(f"module {new!r} has no attribute {name!r}") from None
 
     def __dir__(self) -> list[str]:
-        return dir(importlib.import_module(self.__dict__["_new"]))
+        # Only what is really here: listing the new module's names would make help() and
+        # inspect.getmembers() warn once per name.
+        return sorted(self.__dict__)
 
     def __repr__(self) -> str:
-        parent = self.__name__.rsplit(".", 1)[0]
-        return (f"<function {parent}.{self.__dict__['_function'].__name__} (also the deprecated "
-                f"module name of {self.__dict__['_new']})>")
+        old = self.__name__
+        return (f"<function {old} (also the deprecated module name of "
+                f"{self.__dict__['_new']})>")
 
 
 def _new_name(old: str) -> str | None:
@@ -112,18 +173,18 @@ class _Loader(importlib.abc.Loader):
 
     def exec_module(self, module: types.ModuleType) -> None:
         old = module.__spec__.name  # type: ignore[union-attr]
-        _warn(old, self.new)
+        _warn(old, self.new, stacklevel=4)
         # The import system returns what sys.modules holds after exec_module: the new module
         # itself, so that old and new spellings share one module and one set of classes.
         sys.modules[old] = importlib.import_module(self.new)
 
 
 class _Finder(importlib.abc.MetaPathFinder):
-    """Answers imports of the old dotted names (see the module docstring)."""
+    """Answers imports of the old dotted submodule names (see the module docstring)."""
 
     def find_spec(self, fullname: str, path=None, target=None):
-        if fullname in MODULES:
-            return importlib.machinery.ModuleSpec(fullname, _AliasLoader(*MODULES[fullname]))
+        if fullname in MODULES:  # removed from sys.modules by someone: register it again
+            return importlib.machinery.ModuleSpec(fullname, _AliasLoader(), is_package=True)
         new = _new_name(fullname)
         if new is None:
             return None
@@ -131,26 +192,21 @@ class _Finder(importlib.abc.MetaPathFinder):
 
 
 class _AliasLoader(importlib.abc.Loader):
-    def __init__(self, new: str, function: str) -> None:
-        self.new, self.function = new, function
-
     def create_module(self, spec):  # noqa: D102
         return None
 
     def exec_module(self, module: types.ModuleType) -> None:
         old = module.__spec__.name  # type: ignore[union-attr]
-        _warn(old, self.new)
-        mod, name = self.function.split(":")
-        fn = getattr(importlib.import_module(mod), name)
-        sys.modules[old] = CallableModule(old, self.new, fn)
+        sys.modules[old] = CallableModule(old, *MODULES[old])
 
 
 def install(package: types.ModuleType) -> None:
-    """Register the finder and the callable ``luxel.bake`` / ``luxel.render`` modules (once)."""
+    """Register the finder and the callable old module names (once); ``luxel.bake`` and
+    ``luxel.render`` become the package's attributes."""
     if not any(isinstance(f, _Finder) for f in sys.meta_path):
         sys.meta_path.insert(0, _Finder())
-    for old, new in PACKAGES.items():
-        name = old.rsplit(".", 1)[1]
-        alias = CallableModule(old, new, getattr(package, name))
-        sys.modules[old] = alias
-        setattr(package, name, alias)
+    for old, (new, fn) in MODULES.items():
+        if not isinstance(sys.modules.get(old), CallableModule):
+            sys.modules[old] = CallableModule(old, new, fn)
+    for old in PACKAGES:
+        setattr(package, old.rsplit(".", 1)[1], sys.modules[old])

@@ -31,10 +31,11 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="INPUT", help="particle file, or a luxel store (.zarr)")
     read_options(p)
     g = p.add_argument_group("shading")
-    from ..rendering import SHADINGS
+    from ..rendering import VISIBILITY, shadings
 
-    g.add_argument("--shading", default="phong-shadows", choices=list(SHADINGS),
-                   help="; ".join(f"{n}: {s.summary}" for n, s in SHADINGS.items())
+    table = shadings.SHADINGS
+    g.add_argument("--shading", default="phong-shadows", choices=list(table),
+                   help="; ".join(f"{n}: {s.summary}" for n, s in table.items())
                    + " (default phong-shadows)")
     g.add_argument("--plt", default=None, metavar="REP",
                    help="plt: raw (default), cull, vq, pca (the store's only one of that kind) "
@@ -84,7 +85,7 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
     g.add_argument("--light", default=None,
                    help="phong: X,Y,Z direction towards the light, camera frame (right, up, back)")
     g.add_argument("--background", default="1,1,1", help="R,G,B linear background")
-    g.add_argument("--visibility", choices=["raster", "raycast"], default=None,
+    g.add_argument("--visibility", choices=list(VISIBILITY), default=None,
                    help="how each pixel's sphere is found (default: the renderer's, raster)")
     g.add_argument("--aa", type=int, default=None,
                    help="supersampling: AA x AA rays per pixel (default 2; 1 with --bench and "
@@ -120,11 +121,11 @@ def _shading_options(args: argparse.Namespace, sh, store) -> dict:
             raise UsageError(f"{', '.join(map(_flag, sampled_given))} apply to --shading "
                              f"{'/'.join(_names(lambda s: s.sampled))}")
         return {}
-    kind = sh.model[0]().name  # "ao" or "di": which model options apply
+    kind = sh.model[0].name  # "ao" or "di" (a class default): which model options apply
     # --sun and --max-distance on the other model: model_from_args says so.
     wrong = [d for d in ("bounces", "albedo", "sky") if getattr(args, d) is not None]
     if kind == "ao" and wrong:
-        fits = _names(lambda s: s.sampled and s.model[0]().name != kind)
+        fits = _names(lambda s: s.sampled and s.model[0].name != kind)
         raise UsageError(f"{', '.join(map(_flag, wrong))} apply to --shading {'/'.join(fits)}")
     if args.samples is not None and args.samples < 1:
         raise UsageError(f"--samples must be >= 1, got {args.samples}")
@@ -138,9 +139,9 @@ def _shading_options(args: argparse.Namespace, sh, store) -> dict:
 
 
 def _names(pred) -> list[str]:
-    from ..rendering import SHADINGS
+    from ..rendering import shadings
 
-    return [n for n, s in SHADINGS.items() if pred(s)]
+    return [n for n, s in shadings.SHADINGS.items() if pred(s)]
 
 
 def _base_camera(args: argparse.Namespace, frame, wh: tuple[int, int]):

@@ -35,13 +35,15 @@ from .renderer import VISIBILITY, Renderer
 from .shadings import SHADINGS, Pass, Phong, Shading, register
 
 __all__ = ["Camera", "DiffResult", "PLTSource", "Pass", "Phong", "Renderer", "SHADINGS",
-           "Shading", "VISIBILITY", "diff", "load_plts", "plt_source", "reference_T",
+           "Shading", "VISIBILITY", "diff", "forget", "load_plts", "plt_source", "reference_T",
            "register", "render", "renderer_for", "resolve_colors", "resolve_rep",
            "srgb_to_linear", "to_srgb8", "write_npy", "write_png"]
 
 #: Renderers of the frames :func:`render` drew last (most recent last); a few, so that a
 #: loop over views of one frame, or two frames alternating, builds nothing twice, while a
-#: long series keeps no more than this many frames' bricks and textures alive.
+#: long series keeps no more than this many frames' bricks and textures alive
+#: (:func:`forget` drops them). Held here, not in the frames, because the convenience has no
+#: object of its own to keep them in; code that holds a Renderer needs none of this.
 RECENT = 4
 _RECENT: "OrderedDict[tuple, tuple[weakref.ref | None, Renderer]]" = OrderedDict()
 _RECENT_LOCK = threading.Lock()
@@ -51,10 +53,10 @@ def renderer_for(data: "Scene | Frame | object", frame: int = 0) -> Renderer:
     """The :class:`Renderer` :func:`render` uses for ``frame`` of ``data`` (a Scene, Frame or
     Store): one of the :data:`RECENT` kept, or a new one.
 
-    A store is known by its path and the identity of its root ``zarr.json`` (a store made
-    again at the same path is another store), not by the Store object, so that
-    ``luxel.render(luxel.open(path), ...)`` in a loop reuses one Renderer too; a Scene's or
-    Frame's by the frame object itself.
+    A store is known by its path, its creation time and the identity of its root
+    ``zarr.json`` (a store made again at the same path is another store), not by the Store
+    object, so that ``luxel.render(luxel.open(path), ...)`` in a loop reuses one Renderer
+    too; a Scene's or Frame's frame by the frame object itself.
     """
     from ..store import Store
 
@@ -62,9 +64,10 @@ def renderer_for(data: "Scene | Frame | object", frame: int = 0) -> Renderer:
         k = data._check_frame(frame)
         try:
             st = os.stat(Path(data.path) / "zarr.json")
-            key: tuple = ("store", str(Path(data.path).resolve()), st.st_ino, st.st_mtime_ns, k)
         except OSError:
             return Renderer(data, k)
+        key: tuple = ("store", str(Path(data.path).resolve()), data.attrs.get("created"),
+                      st.st_ino, st.st_mtime_ns, k)
         check = None
     else:
         owner = data[frame] if isinstance(data, Scene) else data
@@ -72,18 +75,25 @@ def renderer_for(data: "Scene | Frame | object", frame: int = 0) -> Renderer:
             check = weakref.ref(owner)
         except TypeError:
             return Renderer(data, frame)
-        key = ("frame", id(owner))
+        key = ("frame", id(owner), int(frame) if isinstance(data, Scene) else 0)
     with _RECENT_LOCK:
         hit = _RECENT.get(key)
         if hit is not None and (hit[0] is None or hit[0]() is hit[1].frame):
             _RECENT.move_to_end(key)
             return hit[1]
-    r = Renderer(data, frame) if isinstance(data, Store) else Renderer(owner)
+    r = Renderer(data, frame)
     with _RECENT_LOCK:
         _RECENT[key] = (check, r)
         while len(_RECENT) > RECENT:
             _RECENT.popitem(last=False)
     return r
+
+
+def forget() -> None:
+    """Drop the Renderers :func:`render` keeps (their frames' structures, textures and
+    buffers), e.g. to free memory after rendering a large scene."""
+    with _RECENT_LOCK:
+        _RECENT.clear()
 
 
 def render(

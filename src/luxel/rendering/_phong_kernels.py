@@ -20,7 +20,7 @@ import numpy as np
 from ..config import njit, pjit
 from ._phong import phong
 from ._raster import _raster_band
-from ._rays import box_downsample, band_order, primary_dir, visibility_kernel, visible_point  # noqa: F401
+from ._rays import visible_point
 
 SHADE_PHONG = 0
 SHADE_PHONG_SHADOWS = 1

@@ -26,7 +26,7 @@ from .._sphere import cosine_direction
 from ..accel import any_hit, closest_hit
 from .._sampling import sobol4_scrambled
 from ..config import pjit
-from ._phong_kernels import primary_dir
+from ._rays import visible_point
 
 MODEL_AO = 0
 MODEL_DI = 1
@@ -39,22 +39,16 @@ def reference_kernel(acc, raster, hits, depth, k0, k1, m_bits, table, seed, mode
     h, w = hits.shape
     centers = acc.centers
     radii = acc.radii
-    ex, ey, ez = raster[0], raster[1], raster[2]
     sx, sy, sz = sun[0], sun[1], sun[2]
     inf = math.inf
     for bi in numba.prange(bands.shape[0]):
         b = bands[bi]
         for row in range(b * band, min((b + 1) * band, h)):
-            v = 1.0 - 2.0 * (row + 0.5) / h
             for col in range(w):
                 i0 = hits[row, col]
                 if i0 < 0:
                     continue
-                dx, dy, dz = primary_dir(raster, 2.0 * (col + 0.5) / w - 1.0, v)
-                t = depth[row, col]
-                qx = ex + t * dx
-                qy = ey + t * dy
-                qz = ez + t * dz
+                qx, qy, qz, _, _, _ = visible_point(raster, row, col, h, w, depth[row, col])
                 nx0 = qx - centers[i0, 0]
                 ny0 = qy - centers[i0, 1]
                 nz0 = qz - centers[i0, 2]

@@ -23,14 +23,15 @@ from ..config import get_threads, max_threads
 from ..config import threads as _threads
 from ..errors import RenderError
 from ..scene import Frame, Scene
-from ._rays import box_downsample
-from ._raster import BAND as SPLAT_BAND
 from ._bricks import Bricks, build_bricks, eye_inside
+from ._raster import BAND as SPLAT_BAND
 from ._raster import raster_visibility
+from ._rays import box_downsample, visibility_kernel
 from .camera import Camera
 from .colors import resolve_colors
 from .plt import PLTSource, load_plts, plt_source, resolve_rep
-from .shadings import DEFAULT_PHONG, Pass, Phong, Shading, shading as _shading
+from .shadings import DEFAULT_PHONG, TWO_PASS_BAND, Pass, Phong, Shading
+from .shadings import shading as _shading
 
 __all__ = ["Renderer", "VISIBILITY"]
 
@@ -48,10 +49,12 @@ class Renderer:
     frame : which frame of a Scene or Store
     accel : a prebuilt :class:`luxel.accel.Accel` of this frame (else built on first need)
 
-    A Renderer renders one image at a time (a lock; its kernels use every thread already),
-    and may be prepared from another thread (:meth:`prepare`) while a different Renderer
-    renders. Arrays given as textures are converted once per array object: after changing
-    one in place, pass a new array (or call :meth:`forget_textures`).
+    Several threads may render with one Renderer at once (each has its own image buffers;
+    the per-frame structures are built once, under a lock), and :meth:`prepare` builds what a
+    shading needs from a loader thread. Arrays given as textures are converted once per array
+    object: a change of the whole array in place is noticed, a few texels changed in place
+    are not — pass a new array (or call :meth:`forget_textures`). Compressed representation
+    objects are taken as immutable.
     """
 
     def __init__(self, data: "Scene | Frame | Any", frame: int = 0, *, accel=None) -> None:
@@ -77,9 +80,7 @@ class Renderer:
         self._bricks: Bricks | None = None
         self._colors: dict[Any, np.ndarray] = {}
         self._textures: dict[Any, tuple[Any, PLTSource]] = {}
-        self._buf: tuple[np.ndarray, np.ndarray] | None = None
-        self._off: np.ndarray | None = None
-        self._lock = threading.RLock()
+        self._local = threading.local()  # per-thread image buffers
         self._build = threading.Lock()
 
     def __repr__(self) -> str:
@@ -98,7 +99,7 @@ class Renderer:
 
     @property
     def bricks(self) -> Bricks:
-        """The frame's splatting bricks (see ``_raster.py``), built on first use."""
+        """The frame's splatting bricks (see ``_bricks.py``), built on first use."""
         if self._bricks is None:
             with self._build:
                 if self._bricks is None:
@@ -163,14 +164,18 @@ class Renderer:
             src = plts
             key = stamp = None
         else:
+            frame = _plts_frame(plts, self.index)
             key = ("obj", id(plts))
-            stamp = _fingerprint(plts)
+            stamp = _fingerprint(plts, frame)
             hit = self._textures.get(key)
             if hit is not None and hit[0][0]() is plts and hit[0][1] == stamp:
                 return hit[1]
-            src = plt_source(plts, frame=self.index)
+            src = plt_source(plts, frame=frame)
             try:
                 stamp = (weakref.ref(plts), stamp)
+                # A dead object's entry would keep its textures (often the user's own array,
+                # which a PLTSource shares) alive: drop it with the object.
+                weakref.finalize(plts, self._textures.pop, key, None)
             except TypeError:  # not weak-referenceable: convert every time
                 key = None
         if src.n != len(self.frame):
@@ -187,19 +192,21 @@ class Renderer:
         self._textures.clear()
 
     def _buffers(self, hs: int, ws: int) -> tuple[np.ndarray, np.ndarray]:
-        """(hits, depth) buffers, reused between images of the same size (a fresh 12 MB pair
-        costs ~0.5 ms of page faults per 1024x1024 frame)."""
-        if self._buf is None or self._buf[0].shape != (hs, ws):
-            self._buf = (np.empty((hs, ws), np.int32), np.empty((hs, ws), np.float64))
-        return self._buf
+        """This thread's (hits, depth) buffers, reused between images of the same size (a
+        fresh 12 MB pair costs ~0.5 ms of page faults per 1024x1024 frame)."""
+        buf = getattr(self._local, "buf", None)
+        if buf is None or buf[0].shape != (hs, ws):
+            buf = self._local.buf = (np.empty((hs, ws), np.int32), np.empty((hs, ws), np.float64))
+        return buf
 
     def offsets(self, ws: int) -> np.ndarray:
-        """(threads, 3, band, W) float32: a band's visible-point offsets per kernel thread,
+        """This thread's (threads, 3, band, W) float32 band buffer of visible-point offsets,
         for the fused PLT kernels (1.5 MB at W = 1024, 2 threads)."""
         shape = (max_threads(), 3, SPLAT_BAND, ws)
-        if self._off is None or self._off.shape != shape:
-            self._off = np.empty(shape, np.float32)
-        return self._off
+        off = getattr(self._local, "off", None)
+        if off is None or off.shape != shape:
+            off = self._local.off = np.empty(shape, np.float32)
+        return off
 
     def prepare(self, shading: str = "phong", *, plts: object = None, colors: object = None,
                 cmap: str = "viridis", color_range: npt.ArrayLike | None = None,
@@ -270,27 +277,26 @@ class Renderer:
             image = out
         else:
             image = np.empty((camera.height, camera.width, 3), np.float32)
-        with self._lock, _threads(threads if threads is not None else get_threads()) as nt:
+        with _threads(threads if threads is not None else get_threads()) as nt:
             hits, depth = self._buffers(hs, ws)
             shaded = image if ss == 1 else np.empty((hs, ws, 3), np.float32)
-            p = Pass(self, camera, camera.raster(), cols, bg, hits, depth, shaded, nt, src,
-                     ref_model, samples, seed, time_budget, progress, phong or DEFAULT_PHONG,
-                     accel)
+            p = Pass(renderer=self, camera=camera, raster=camera.raster(), colors=cols,
+                     background=bg, hits=hits, depth=depth, image=shaded, threads=nt,
+                     textures=src, model=ref_model, samples=samples, seed=seed,
+                     time_budget=time_budget, progress=progress, phong=phong or DEFAULT_PHONG,
+                     accel_override=accel)
             if visibility == "raster" and s.fused is not None:
                 s.fused(p)
             else:
                 if visibility == "raster":
                     raster_visibility(self.bricks, p.raster, hits, depth, nt)
                 else:
-                    from ._rays import visibility_kernel
-                    from .shadings import TWO_PASS_BAND
-
                     visibility_kernel(p.accel, p.raster, p.bands, TWO_PASS_BAND, hits, depth)
                 s.shade(p)
             if ss > 1:
                 box_downsample(shaded, ss, image)
             if return_hits:
-                # A copy: the buffer is reused by the next image.
+                # A copy: the buffer is reused by this thread's next image.
                 return image, hits[ss // 2::ss, ss // 2::ss].copy()
         return image
 
@@ -309,27 +315,40 @@ def _model_for(s: Shading, model: object):
 
 def _disk_stamp(store, k: int, rep: str) -> tuple | None:
     """What identifies the stored version of representation ``rep`` of frame ``k``: the
-    inode and mtime of its ``zarr.json`` (rewritten by every finish, re-bake and
-    recompression; a stat, ~5 us, where re-reading the textures costs ~100 ms at 0.5M).
-    None when it cannot be told (then the textures are read)."""
+    inode, mtime and size of its ``zarr.json`` and of the bake's (rewritten by every finish,
+    re-bake and recompression; the bake's says how a representation is parametrized). A
+    stat is ~5 us where re-reading the textures costs ~100 ms at 0.5M. None when it cannot
+    be told (then the textures are read)."""
     d = store.frame_dir(k)
-    p = d / "plts" / "zarr.json" if rep == "raw" else d / "reps" / rep / "zarr.json"
+    paths = [d / "plts" / "zarr.json"] + ([] if rep == "raw" else [d / "reps" / rep / "zarr.json"])
     try:
-        st = os.stat(p)
+        sts = [os.stat(p) for p in paths]
     except OSError:
         return None
-    return (rep, st.st_ino, st.st_mtime_ns, st.st_size)
+    return (rep, *((st.st_ino, st.st_mtime_ns, st.st_size) for st in sts))
 
 
-def _fingerprint(obj: object) -> tuple:
+def _plts_frame(plts: object, index: int) -> int:
+    """The frame of a :class:`~luxel.baking.PLTs` to render for frame ``index``: ``index``
+    if it was baked, else the only frame of a one-frame bake (textures baked from the frame
+    itself, ``luxel.bake(frame, ...)``, are frame 0 of their PLTs)."""
+    from ..baking import PLTs
+
+    if isinstance(plts, PLTs) and index not in plts.frames and len(plts.frames) == 1:
+        return plts.frames[0]
+    return index
+
+
+def _fingerprint(obj: object, frame: int = 0) -> tuple:
     """A cheap identity check of a texture object given as ``plts``: shape, dtype, buffer
     address and 64 values spread over it (an array changed in place as a whole, e.g.
-    ``tex *= 2``, is noticed; a single texel changed in place is not — see Renderer)."""
+    ``tex *= 2``, is noticed; a single texel changed in place is not — see Renderer).
+    Compressed representations are taken as immutable (their type is the check)."""
     from ..baking import PLTs
 
     a = obj
     if isinstance(obj, PLTs):
-        a = obj.textures if not isinstance(obj.textures, list) else obj.textures[0]
+        a = obj.frame(frame) if frame in obj.frames else None
     if not isinstance(a, np.ndarray):
         return (type(obj).__name__,)
     step = max(1, a.size // 64)

@@ -129,8 +129,11 @@ def expand_pattern(pattern: str, names: Sequence[int]) -> list[Path]:
 
 def _renderer_loader(data, first: Renderer, shading: str, prepare_kw: dict
                      ) -> Callable[[int], Renderer]:
+    held = [first]  # given out once, then let go: no frame's state outlives its images
+
     def load(k: int) -> Renderer:
-        r = first if k == first.index else Renderer(data, k)
+        r = held.pop() if held and held[0].index == k else Renderer(data, k)
+        held.clear()
         return r.prepare(shading, **prepare_kw)
 
     return load

@@ -79,9 +79,9 @@ def camera_from_request(req: dict) -> "Camera":
 
 def modes() -> tuple[str, ...]:
     """The shadings a request may ask for: every interactive one of the renderer's table."""
-    from ..rendering import SHADINGS
+    from ..rendering import shadings
 
-    return tuple(name for name, sh in SHADINGS.items() if sh.interactive)
+    return tuple(name for name, sh in shadings.SHADINGS.items() if sh.interactive)
 
 
 class RemoteRenderer:
@@ -167,8 +167,9 @@ class RemoteRenderer:
         t0 = time.perf_counter()
         with self._lock:  # one render at a time: the kernels already use every core
             r = self.renderer(k)
+            spec = self._colors_spec(by)
             try:
-                cols = r.colors(self._colors_spec(by), cmap, rng)
+                r.colors(spec, cmap, rng)  # resolved once per frame and spec, kept by r
             except LuxelError as exc:
                 raise ViewError(str(exc), 400) from None
             kw: dict[str, Any] = {}
@@ -186,7 +187,7 @@ class RemoteRenderer:
                 self._buffers = {key: (np.empty((cam.height, cam.width, 3), np.float32),
                                        np.empty((cam.height, cam.width, 3), np.uint8))}
             buf, rgb = self._buffers[key]
-            r.render(cam, mode, colors=cols, out=buf, **kw)
+            r.render(cam, mode, colors=spec, cmap=cmap, color_range=rng, out=buf, **kw)
             t1 = time.perf_counter()
             srgb8(buf, rgb)
             data = encode(rgb, fmt, quality)
