@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -189,6 +190,7 @@ def _outputs(args: argparse.Namespace, shots) -> tuple[list, list]:
 # --------------------------------------------------------------------------- run
 
 def run(args: argparse.Namespace) -> int:
+    from ..errors import RenderError
     from ..rendering import Phong, resolve_rep
     from ..rendering.camera_path import load_camera_path
     from ..rendering.sequence import bench_orbit, check_shots, render_sequence, shots
@@ -236,7 +238,13 @@ def run(args: argparse.Namespace) -> int:
     reps: dict[int, str] = {}
     if sh.textures:
         for k in dict.fromkeys(frames):
-            reps[k] = resolve_rep(store, k, args.plt or "raw")
+            try:
+                reps[k] = resolve_rep(store, k, args.plt or "raw")
+            except RenderError as exc:  # the library names its function; this, the command
+                raise RenderError(re.sub(
+                    r"luxel\.compress\.compress_store\(store, (vq|pca)=(\d+)\) \(the `luxel "
+                    r"compress` command\)", rf"`luxel compress {store.path} --\1 \2`",
+                    str(exc))) from None
         # One name for every frame, or the kind ("vq") that each frame resolves itself.
         kw["plts"] = next(iter(reps.values())) if len(set(reps.values())) == 1 \
             else (args.plt or "raw")

@@ -176,9 +176,10 @@ def resolve_rep(store, frame: int, rep: str) -> str:
         if len(cands) == 1:
             return cands[0]
         if not cands:
-            hint = "--vq 4" if rep == "vq" else "--pca 8"
+            hint = "vq=4" if rep == "vq" else "pca=8"
             raise RenderError(f"{where}: no {rep} representation (has: {have}); make one with "
-                              f"`luxel compress {store.path} {hint}`")
+                              f"luxel.compress.compress_store(store, {hint}) (the `luxel "
+                              "compress` command)")
         raise RenderError(f"{where}: several {rep} representations ({', '.join(cands)}); "
                           "name one")
     known = f"raw, vq, pca or one of {', '.join(names)}" if names else "raw"
