@@ -29,7 +29,7 @@ from .models import AmbientOcclusion, DiffuseInterreflection, Model
 from .recipe import Recipe
 
 __all__ = ["Chunk", "PARALLEL_CHUNK", "NEIGHBOUR_REACH", "Progress", "Sink", "as_prepass",
-           "bake_chunk", "chunk_textures", "enumerate_chunks", "gather_chunk_textures",
+           "bake_chunk", "bake_one", "chunk_textures", "enumerate_chunks", "gather_chunk_textures",
            "neighbours_for", "recipe_chunk", "run_chunks"]
 
 #: A chunk: (index k, first particle, one past the last).
@@ -212,16 +212,29 @@ def run_chunks(acc, nb: Neighbours, recipe: Recipe, pending: Sequence[Chunk], si
         return 0
     prev = None
     if recipe.gathers:
-        pre = recipe.prepass()
         for k, s, e in sink.prepass_pending():
-            tex, nr = chunk_textures(acc, pre, s, e, nb)
-            sink.write_prepass(k, s, e, tex)
+            nr = bake_one(acc, nb, recipe, True, (k, s, e), sink)
             progress.tick("bake pre-pass", frame, e - s, nr)
         # Read back what the sink holds (float16 values), so that a resumed bake and an
         # uninterrupted one read the same bits.
         prev = sink.read_prepass()
     for k, s, e in pending:
-        tex, nr = chunk_textures(acc, recipe, s, e, nb, prev)
-        sink.write(k, s, e, tex, nr)
+        nr = bake_one(acc, nb, recipe, False, (k, s, e), sink, prev)
         progress.tick("bake", frame, e - s, nr)
     return len(pending)
+
+
+def bake_one(acc, nb: Neighbours, recipe: Recipe, prepass: bool, chunk: Chunk, sink: Sink,
+             prev: np.ndarray | None = None) -> int:
+    """Bake one chunk (k, start, stop) of a pass into ``sink`` and return its ray count: the
+    pre-pass chunk (``prepass=True``) or the final-pass chunk, from ``prev`` (the whole
+    pre-pass, as ``sink.read_prepass()`` gives it) for a recipe that gathers. The body of
+    :func:`run_chunks`' loop, and the task a cluster worker runs (luxel.baking.cluster)."""
+    k, s, e = chunk
+    if prepass:
+        tex, nr = chunk_textures(acc, recipe.prepass(), s, e, nb)
+        sink.write_prepass(k, s, e, tex)
+    else:
+        tex, nr = chunk_textures(acc, recipe, s, e, nb, prev)
+        sink.write(k, s, e, tex, nr)
+    return nr
