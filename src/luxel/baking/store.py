@@ -67,6 +67,7 @@ def bake_to_store(
     estimator: str | None = None,
     prepass_samples: int | None = None,
     threads: int | None = None,
+    client: Any = None,
 ) -> dict[str, Any]:
     """Bake frames of a store into it, resuming a bake with the same parameters.
 
@@ -82,6 +83,9 @@ def bake_to_store(
     force : discard an existing bake of a frame made with other parameters (else StoreError)
     dtype : "uint8" (default, as the paper: quantised over [0, model.scale()]) or "float16"
     chunk_size : particles per chunk
+    client : run the chunks on a Dask cluster: a ``dask.distributed.Client``, ``"local:N"``
+        or ``"tcp://HOST:PORT"`` (:mod:`luxel.baking.cluster`; the same bits). Checked
+        (scheduler reachable, workers see the store) before anything is written.
 
     Each finished chunk is written (texture chunk first, then its done flag) before the next
     starts, so Ctrl-C or kill -9 loses at most the chunks in flight, and running the same call
@@ -91,7 +95,8 @@ def bake_to_store(
     Returns
     -------
     dict with ``frames``, ``chunks_baked``, ``chunks_skipped`` (final pass), ``rays`` (both
-    passes), ``seconds``, ``recipe`` (the Recipe baked).
+    passes), ``seconds``, ``recipe`` (the Recipe baked); on a cluster also
+    ``accel_builds`` (frames set up on workers) and ``dashboard``.
     """
     from ..store import Store
     from ..store import open as open_store
@@ -110,6 +115,32 @@ def bake_to_store(
         recipe, note = adopt_sampling(st, recipe, ks)
         if note and progress:
             print(f"luxel: {note}", file=sys.stderr)
+    from .lock import bake_lock, check as check_lock
+
+    check_lock(st.path)
+    cl = None
+    if client is not None:
+        from .cluster import connect, describe
+
+        cl = connect(client, threads)
+        try:
+            cl.check_store(st)
+        except BaseException:
+            cl.close()
+            raise
+        if progress:
+            print(f"luxel: baking on {describe(cl)}", file=sys.stderr)
+    try:
+        with bake_lock(st.path):
+            out = _bake(st, recipe, ks, progress, force, dtype, chunk_size, threads, cl)
+    finally:
+        if cl is not None:
+            cl.close()
+    return out
+
+
+def _bake(st, recipe: Recipe, ks: list[int], progress: bool, force: bool, dtype: str,
+          chunk_size: int, threads: int | None, cl) -> dict[str, Any]:
     old = {k: _old_params(st, k) for k in ks}
     params = recipe.params(version=False)  # the store records the version; a newer may resume
     writers = [st.begin_bake(k, _compatible(old[k], params), n=st.frame_n(k),
@@ -130,18 +161,24 @@ def bake_to_store(
         print(f"luxel: resuming: {skipped} chunk(s) already baked, {total} particles to go",
               file=sys.stderr)
     baked = 0
+    extra: dict[str, Any] = {}
     try:
-        with _threads(threads if threads is not None else get_threads()):
-            for k, writer, pre_pending, pending in todo:
-                if pending:
-                    acc = _accel.build(st.scene[k])
-                    baked += run_chunks(acc, neighbours_for(acc, recipe.model), recipe,
-                                        pending, _WriterSink(writer, pre_pending), bar, k)
-                writer.finish()
+        if cl is not None:
+            r = cl.bake(st, recipe, todo, bar)
+            baked = r["chunks"]
+            extra = {"accel_builds": r["accel_builds"], "dashboard": cl.dashboard}
+        else:
+            with _threads(threads if threads is not None else get_threads()):
+                for k, writer, pre_pending, pending in todo:
+                    if pending:
+                        acc = _accel.build(st.scene[k])
+                        baked += run_chunks(acc, neighbours_for(acc, recipe.model), recipe,
+                                            pending, _WriterSink(writer, pre_pending), bar, k)
+                    writer.finish()
     finally:
         bar.close()
     return {"frames": ks, "chunks_baked": baked, "chunks_skipped": skipped, "rays": bar.rays,
-            "seconds": bar.seconds, "recipe": recipe}
+            "seconds": bar.seconds, "recipe": recipe, **extra}
 
 
 def _old_params(st, k: int) -> dict | None:
