@@ -122,25 +122,41 @@ class Cluster:
         client = self.client
         client.register_plugin(_FrameCachePlugin(), name=_PLUGIN)
         path = str(Path(st.path).resolve())
-        jobs, left_pre, finals, writers = {}, {}, {}, {}
-        futures = []
-        for k, w, pre, pend in todo:
+        jobs, pre, finals, writers, order = {}, {}, {}, {}, []
+        for k, w, pre_pending, pend in todo:
             writers[k] = w
             if not pend:
                 w.finish()
                 continue
-            bake_id = _bake_id(w)
-            jobs[k] = _Job(path, k, bake_id, recipe, self.threads)
+            jobs[k] = _Job(path, k, _bake_id(w), recipe, self.threads)
+            pre[k] = [(c, *w.chunk_range(c)) for c in pre_pending]
             finals[k] = pend
-            left_pre[k] = len(pre)
-            for c in pre:
-                futures.append(self._submit(jobs[k], True, (c, *w.chunk_range(c))))
-        for k in list(finals):
-            if left_pre[k] == 0:
-                futures += self._submit_final(jobs[k], finals[k])
-        left = {k: len(v) for k, v in finals.items()}
+            order.append(k)
+        # Frames are released in order: a frame's tasks (its pre-pass, or its final pass when
+        # it has none left) once the frame before has all of its final pass submitted. With
+        # the priorities (earlier frames first) each worker goes through the frames in order
+        # and holds one at a time; a gather's final pass waits for its pre-pass.
+        left_pre = {k: len(pre[k]) for k in order}
+        left = {k: len(finals[k]) for k in order}
+        ac = distributed.as_completed()
+        submitted: list = []
+        nxt = [0]
+
+        def add(futs) -> None:
+            submitted.extend(futs)
+            ac.update(futs)
+
+        def release() -> None:
+            while nxt[0] < len(order):
+                k = order[nxt[0]]
+                nxt[0] += 1
+                if left_pre[k]:
+                    add([self._submit(jobs[k], True, c) for c in pre[k]])
+                    return  # the next frame waits until this one's final pass is submitted
+                add(self._submit_final(jobs[k], finals[k]))
+
+        release()
         baked = builds = 0
-        ac = distributed.as_completed(futures)
         try:
             for fut in ac:
                 k, prepass, particles, rays, built = fut.result()
@@ -149,14 +165,15 @@ class Cluster:
                 if prepass:
                     left_pre[k] -= 1
                     if left_pre[k] == 0:
-                        ac.update(self._submit_final(jobs[k], finals[k]))
+                        add(self._submit_final(jobs[k], finals[k]))
+                        release()
                 else:
                     baked += 1
                     left[k] -= 1
                     if left[k] == 0:
                         writers[k].finish()
         except BaseException:
-            for f in futures:
+            for f in submitted:
                 f.cancel()
             raise
         return {"chunks": baked, "accel_builds": builds}

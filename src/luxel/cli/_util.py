@@ -112,6 +112,33 @@ def read_options(p: argparse.ArgumentParser) -> None:
                    help="radius for files without radii (default 1.0, with a warning)")
 
 
+def cluster_options(p: argparse.ArgumentParser) -> None:
+    """``--cluster local:N`` / ``--scheduler tcp://HOST:PORT``: run on a Dask cluster."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--cluster", default=None, metavar="local:N",
+                   help="run on a Dask LocalCluster of N worker processes on this machine "
+                        "(bound to 127.0.0.1); needs luxel[cluster]")
+    g.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run on the workers of an existing Dask scheduler (input and store on "
+                        "a filesystem they share; docs/cluster.md)")
+
+
+def cluster_of(args: argparse.Namespace) -> str | None:
+    """The cluster spec of :func:`cluster_options` (None: run here). ``--cluster`` takes
+    only local:N; ``--scheduler`` only an address."""
+    if args.cluster is not None:
+        if not args.cluster.startswith("local:"):
+            raise UsageError(f"--cluster takes local:N, got {args.cluster!r} (an existing "
+                             "scheduler: --scheduler tcp://HOST:PORT)")
+        return args.cluster
+    if args.scheduler is not None:
+        if "://" not in args.scheduler:
+            raise UsageError(f"--scheduler takes an address such as tcp://HOST:PORT, got "
+                             f"{args.scheduler!r}")
+        return args.scheduler
+    return None
+
+
 def model_options(p: argparse.ArgumentParser, defaults: bool) -> None:
     """The shading-model options shared by ``bake`` and the reference shadings of ``render``.
 

@@ -8,8 +8,8 @@ import os
 import sys
 from pathlib import Path
 
-from ._util import (UsageError, frame_range, in_flags, is_store, model_from_args, model_options,
-                    read_options)
+from ._util import (UsageError, cluster_of, cluster_options, frame_range, in_flags, is_store,
+                    model_from_args, model_options, read_options)
 
 
 def add_parser(sub, common: argparse.ArgumentParser) -> None:
@@ -42,6 +42,7 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
     p.add_argument("--chunk-size", type=int, default=None, help="particles per chunk")
     p.add_argument("--force", action="store_true",
                    help="discard an existing bake made with other parameters")
+    cluster_options(p)
 
 
 def prepare_store(input_path: str | os.PathLike[str], output: str | os.PathLike[str] | None,
@@ -82,7 +83,7 @@ def prepare_store(input_path: str | os.PathLike[str], output: str | os.PathLike[
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..baking import CHUNK_SIZE, Recipe, adopt_sampling, bake_to_store
+    from ..baking import Recipe
     from ..errors import BakeError, StoreError
 
     model = model_from_args(args.model, args)
@@ -95,7 +96,46 @@ def run(args: argparse.Namespace) -> int:
         # Checked before anything is read or written.
         recipe = Recipe(model, args.res, args.samples, args.estimator, args.prepass_samples,
                         args.seed, args.parametrization, args.sampler)
-        st = prepare_store(args.input, args.output, opts)
+        cl = None
+        spec = cluster_of(args)
+        if spec is not None:
+            cl = _connect(spec, args)
+        try:
+            st = prepare_store(args.input, args.output, opts)
+            return _bake(args, st, recipe, cl)
+        finally:
+            if cl is not None:
+                cl.close()
+    except (BakeError, StoreError) as exc:
+        # The library speaks of parameters; this command of its flags.
+        raise type(exc)(in_flags(str(exc))) from None
+
+
+def _connect(spec: str, args: argparse.Namespace):
+    """The cluster, checked before anything is written: the scheduler answers, and its
+    workers see the input and the output (or the directory it is to be made in), and no
+    other run is baking the output."""
+    from ..baking.cluster import connect
+    from ..baking.lock import check
+
+    cl = connect(spec, args.threads)
+    try:
+        paths = [args.input] + ([args.output] if args.output is not None else [])
+        cl.check_paths(paths)
+        out = Path(args.output if args.output is not None else args.input)
+        if is_store(out):
+            check(out)
+    except BaseException:
+        cl.close()
+        raise
+    return cl
+
+
+def _bake(args: argparse.Namespace, st, recipe, cl) -> int:
+    from ..baking import CHUNK_SIZE, adopt_sampling, bake_to_store
+    from ..errors import BakeError, StoreError
+
+    try:
         source = f"the store {st.path}"
         frames = None if args.frames is None else frame_range(args.frames, st.n_frames, source)
         if frames is not None and not frames:
@@ -108,7 +148,9 @@ def run(args: argparse.Namespace) -> int:
             if note and not args.quiet:
                 print(f"luxel: {in_flags(note)}", file=sys.stderr)
         res = bake_to_store(st, recipe, frames=ks, progress=not args.quiet, force=args.force,
-                            dtype=args.dtype, chunk_size=args.chunk_size or CHUNK_SIZE)
+                            dtype=args.dtype, chunk_size=args.chunk_size or CHUNK_SIZE,
+                            client=None if cl is None else cl.client,
+                            threads=None if cl is None else cl.threads)
     except (BakeError, StoreError) as exc:
         # The library speaks of parameters; this command of its flags.
         raise type(exc)(in_flags(str(exc))) from None
