@@ -55,7 +55,7 @@ class Cluster:
     def __init__(self, client, owned: list, threads: int | None) -> None:
         self.client = client
         self._owned = owned  # [client, LocalCluster] made here, closed by close()
-        #: numba threads per task (None: all the worker's cores / its task slots)
+        #: numba threads per task (None: the host's cores / the worker processes on it)
         self.threads = threads
 
     @property
@@ -120,7 +120,7 @@ class Cluster:
         workers}."""
         distributed = _distributed()
         client = self.client
-        client.register_plugin(_FrameCachePlugin(), name=_PLUGIN)
+        client.register_plugin(_FrameCachePlugin(self._threads_by_host()), name=_PLUGIN)
         path = str(Path(st.path).resolve())
         jobs, pre, finals, writers, order = {}, {}, {}, {}, []
         for k, w, pre_pending, pend in todo:
@@ -178,6 +178,18 @@ class Cluster:
             raise
         return {"chunks": baked, "accel_builds": builds}
 
+    def _threads_by_host(self) -> dict[str, int]:
+        """{host: numba threads per task}: the host's cores shared by its worker processes
+        (each runs one chunk at a time), so that several workers on one node do not
+        oversubscribe it."""
+        from collections import Counter
+
+        info = self.client.scheduler_info(n_workers=-1)["workers"]
+        cores = self.client.run(_cores)
+        per_host = Counter(w["host"] for w in info.values())
+        return {w["host"]: max(1, int(cores.get(a, 1)) // per_host[w["host"]])
+                for a, w in info.items()}
+
     def _submit(self, job: "_Job", prepass: bool, chunk: Chunk):
         # Earlier frames first, and a frame's pre-pass before anything else of it, so that
         # workers go through the frames in order (one frame in each worker's cache).
@@ -196,7 +208,9 @@ def connect(cluster: Any, threads: int | None = None) -> Cluster:
     127.0.0.1, closed with the Cluster) or ``"tcp://HOST:PORT"`` (an existing scheduler).
 
     ``threads``: numba threads per task (default: for local:N, the cores divided by N; on
-    other workers, the worker's cores divided by its task slots). BakeError for an
+    other workers, the cores of the worker's host divided by the worker processes there).
+    A worker process runs one chunk at a time (its task slots take turns), parallel over
+    those threads. BakeError for an
     unreachable scheduler, a cluster without workers, or another string.
     """
     distributed = _distributed()
@@ -212,12 +226,11 @@ def connect(cluster: Any, threads: int | None = None) -> Cluster:
             n = 0
         if n < 1:
             raise BakeError(f"cluster {cluster!r}: give local:N with N >= 1 worker processes")
-        cores = os.cpu_count() or 1
         lc = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                       host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                       scheduler_port=0, silence_logs=40)
         client = distributed.Client(lc)
-        return Cluster(client, [client, lc], threads or max(1, cores // n))
+        return Cluster(client, [client, lc], threads or max(1, _cores() // n))
     if "://" not in cluster:
         raise BakeError(f"cluster must be 'local:N' or a scheduler address such as "
                         f"tcp://HOST:PORT, got {cluster!r}")
@@ -324,6 +337,9 @@ class _FrameCachePlugin(_plugin_base()):
 
     name = _PLUGIN
 
+    def __init__(self, threads_by_host: dict[str, int] | None = None) -> None:
+        self.threads_by_host = dict(threads_by_host or {})
+
     def setup(self, worker) -> None:
         import threading
 
@@ -340,13 +356,22 @@ def _bake_task(job: _Job, prepass: bool, chunk: Chunk) -> tuple[int, bool, int, 
 
     worker = get_worker()
     plugin = worker.plugins[_PLUGIN]
-    with plugin.lock:  # parallel kernels from several task slots at once would oversubscribe
+    with plugin.lock:  # one chunk at a time per worker process, parallel over its threads
         fr, built = plugin.cache.get(job)
-        n = job.threads or max(1, (os.cpu_count() or 1) // max(1, worker.state.nthreads))
+        host = worker.address.split("://")[-1].rsplit(":", 1)[0]
+        n = job.threads or getattr(plugin, "threads_by_host", {}).get(host) or _cores()
         with _threads(n):
             prev = fr.prepass() if (not prepass and job.recipe.gathers) else None
             rays = bake_one(fr.acc, fr.nb, job.recipe, prepass, chunk, fr.sink, prev)
     return job.frame, prepass, chunk[2] - chunk[1], rays, int(built)
+
+
+def _cores() -> int:
+    """Cores this process may run on (a batch system's allocation, not the whole node)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def _visible(paths: list[str]) -> tuple[str, str] | None:
