@@ -223,3 +223,18 @@ def test_store_baked_by_another_run_is_refused(tmp_path, client):
     # Its process gone, the lock is stale and the bake takes it over.
     res = bake_to_store(out, AO, chunk_size=CHUNK, progress=False, client=client)
     assert res["chunks_skipped"] == 0 and not (out / LOCK_NAME).exists()
+
+
+def test_local_cluster_binds_to_loopback_and_closes():
+    cl = lcluster.connect("local:1")
+    try:
+        assert cl.client.scheduler.address.startswith("tcp://127.0.0.1:")
+        assert all(w.startswith("tcp://127.0.0.1:") for w in cl.workers())
+        assert cl.dashboard.startswith("http://127.0.0.1:")
+        assert cl.threads == max(1, lcluster._cores())
+    finally:
+        cl.close()
+    assert cl.client.status == "closed"
+    for bad in ("local:0", "local:x", "somewhere:8786"):
+        with pytest.raises(BakeError, match="local:N"):
+            lcluster.connect(bad)
