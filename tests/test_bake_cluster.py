@@ -137,13 +137,21 @@ def _chunks_done(path) -> int:
         return 0
 
 
-@pytest.mark.parametrize("resume", ["local", "cluster"])
-def test_killed_client_resumes(tmp_path, resume):
+# Killed in the final pass (the gather's pre-pass complete and kept in the store), resumed
+# by the same command here or on a new cluster.
+@pytest.mark.parametrize("resume, model", [("local", "ao"), ("cluster", "di")])
+def test_killed_client_resumes(tmp_path, resume, model):
     inp = _two_frames(tmp_path)
-    recipe = Recipe(AmbientOcclusion(), resolution=8, samples=64)
+    if model == "ao":
+        recipe = Recipe(AmbientOcclusion(), resolution=8, samples=64)
+        flags = ["--samples", "64"]
+    else:
+        recipe = Recipe(DiffuseInterreflection(bounces=2), resolution=8, samples=24,
+                        prepass_samples=4)
+        flags = ["--model", "di", "--bounces", "2", "--samples", "24", "--prepass-samples", "4"]
     ref = _bake_local(tmp_path, inp, recipe)
     out = tmp_path / "out.zarr"
-    args = ["bake", inp, "-o", out, "--samples", "64", "--res", "8", "--chunk-size", "16"]
+    args = ["bake", inp, "-o", out, *flags, "--res", "8", "--chunk-size", "16"]
     proc = _cli(*args, "--cluster", "local:2", "-q")
     t0 = time.time()
     while _chunks_done(out) < 2 and time.time() - t0 < 120 and proc.poll() is None:
@@ -151,8 +159,9 @@ def test_killed_client_resumes(tmp_path, resume):
     os.killpg(proc.pid, signal.SIGKILL)  # the client, its scheduler and its workers
     proc.communicate(timeout=60)
     st = open_store(out)
-    s = st.plt_status(0)
-    assert 2 <= s["chunks_done"] < s["n_chunks"], s["chunks_done"]
+    status = [st.plt_status(k) for k in range(st.n_frames)]
+    done = [0 if s is None else s["chunks_done"] for s in status]
+    assert done[0] >= 2 and sum(done) < 2 * status[0]["n_chunks"], done
     assert (out / LOCK_NAME).exists()  # left by the killed client, stale now
     r = _cli(*args, *(["--cluster", "local:2"] if resume == "cluster" else []))
     _, err = r.communicate(timeout=300)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import BakeError
+from ..errors import BakeError, LuxelError
 from .chunks import Chunk, Progress, bake_one, neighbours_for
 from .recipe import Recipe
 
@@ -172,9 +172,15 @@ class Cluster:
                     left[k] -= 1
                     if left[k] == 0:
                         writers[k].finish()
-        except BaseException:
+        except BaseException as exc:
             for f in submitted:
                 f.cancel()
+            if isinstance(exc, Exception) and not isinstance(exc, LuxelError):
+                # KilledWorker (a task that killed its workers again and again), a lost
+                # scheduler, ...: one line, and what is kept.
+                raise BakeError(f"{st.path}: the cluster bake failed ({type(exc).__name__}: "
+                                f"{exc}); the chunks finished are kept: run the same command "
+                                "again to continue") from exc
             raise
         return {"chunks": baked, "accel_builds": builds}
 
@@ -215,7 +221,9 @@ def connect(cluster: Any, threads: int | None = None) -> Cluster:
     """
     distributed = _distributed()
     if isinstance(cluster, distributed.Client):
-        return Cluster(cluster, [], threads)
+        cl = Cluster(cluster, [], threads)
+        _wait_for_workers(cl, getattr(cluster.scheduler, "address", "the scheduler"))
+        return cl
     if not isinstance(cluster, str):
         raise BakeError(f"cluster must be a dask.distributed.Client, 'local:N' or "
                         f"'tcp://HOST:PORT', got {type(cluster).__name__}")
@@ -242,14 +250,18 @@ def connect(cluster: Any, threads: int | None = None) -> Cluster:
                         "scheduler` running there, and the port open? nothing was written"
                         ) from None
     cl = Cluster(client, [client], threads)
+    _wait_for_workers(cl, cluster)
+    return cl
+
+
+def _wait_for_workers(cl: Cluster, address: str) -> None:
     try:
-        client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+        cl.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError):
         cl.close()
-        raise BakeError(f"the Dask scheduler at {cluster} has no workers (waited "
-                        f"{CONNECT_TIMEOUT:g} s); start some with `dask worker {cluster}`; "
+        raise BakeError(f"the Dask scheduler at {address} has no workers (waited "
+                        f"{CONNECT_TIMEOUT:g} s); start some with `dask worker {address}`; "
                         "nothing was written") from None
-    return cl
 
 
 # -- on the workers ----------------------------------------------------------------------
