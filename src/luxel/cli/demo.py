@@ -1,13 +1,17 @@
 """``luxel demo``: the whole pipeline on the built-in cracked block.
 
-Phong and Phong + shadows images, then a diffuse-interreflection bake into a store, its
-compression (PCA 8, VQ 4:1), a PLT image, and the viewer in the browser (until Ctrl-C;
-``--no-view`` stops before it). Rerunning resumes: a finished bake is not redone.
+The viewer opens first, on the demo's store, with the diffuse-interreflection bake running
+in the background and converging in it (Phong + shadows turning into global illumination
+chunk by chunk); meanwhile the demo writes its Phong and Phong + shadows images, and once
+the bake is done its compression (PCA 8, VQ 4:1) and the PLT images. The viewer runs until
+Ctrl-C; ``--no-view`` bakes in the foreground and stops after the images. Rerunning
+resumes: a finished bake is not redone.
 """
 
 from __future__ import annotations
 
 import argparse
+import threading
 import time
 from pathlib import Path
 
@@ -30,13 +34,46 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..baking import DiffuseInterreflection, bake_to_store
-    from ..compress import compress_store
-    from ..rendering import Camera, render, write_png
     from ..scene import examples
-    from ..store import create, open as open_store
+    from ..store import create
 
     out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    # The pipeline of the paper on a smaller block: bake, compress, render with textures.
+    small = examples.cracked_block(*DEMO_BLOCK, seed=0)
+    path = out / "cracked_block.zarr"
+    if not path.exists():
+        create(path, small)
+    if args.no_view:
+        _phong_images(out)
+        _bake_foreground(path, args.quiet)
+        _plt_images(path, out, args.quiet)
+        return 0
+    from ..store import open as open_store
+    from ..view import serve
+
+    # --force: the demo's own store; a bake left there by another luxel (other defaults) is
+    # replaced, an identical one resumed or kept.
+    srv = serve(open_store(path, mode="r+"), open_browser=not args.no_browser, block=False,
+                bake="di", bake_options=("--samples", str(DEMO_SAMPLES), "--force"))
+    try:
+        _phong_images(out)  # while the viewer warms up and the bake runs
+        if srv.bake is not None:
+            srv.bake.wait()
+        _plt_images(path, out, args.quiet)
+        print("luxel demo: the viewer runs until Ctrl-C", flush=True)
+        threading.Event().wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        srv.stop()
+    return 0
+
+
+def _phong_images(out: Path) -> None:
+    from ..rendering import Camera, render, write_png
+    from ..scene import examples
+
     t0 = time.perf_counter()
     scene = examples.cracked_block(60, 60, 40, seed=0)
     cam = Camera.fit(scene, direction=(-1.0, 1.3, -0.9), width=1024, height=768)
@@ -48,24 +85,27 @@ def run(args: argparse.Namespace) -> int:
                  color_range=(0, 30), supersample=2)
     written.append(write_png(out / "cracked_block_crack_distance.png", img))
     print(f"luxel demo: cracked block, {len(scene[0])} particles, rendered in "
-          f"{time.perf_counter() - t0:.1f} s")
+          f"{time.perf_counter() - t0:.1f} s", flush=True)
     for p in written:
         print(f"  {p.resolve()}")
 
-    # The pipeline of the paper on a smaller block: bake, compress, render with textures.
-    small = examples.cracked_block(*DEMO_BLOCK, seed=0)
-    path = out / "cracked_block.zarr"
-    if not path.exists():
-        create(path, small)
-    t1 = time.perf_counter()
+
+def _bake_foreground(path: Path, quiet: bool) -> None:
+    from ..baking import DiffuseInterreflection, bake_to_store
+
     model = DiffuseInterreflection(bounces=3, albedo=0.8)
-    # force: the demo's own store; a bake left there by another luxel (other defaults) is
-    # replaced, an identical one resumed or kept.
-    baked = bake_to_store(path, model, samples=DEMO_SAMPLES, progress=not args.quiet,
-                          force=True)["chunks_baked"]
+    bake_to_store(path, model, samples=DEMO_SAMPLES, progress=not quiet, force=True)
+
+
+def _plt_images(path: Path, out: Path, quiet: bool) -> None:
+    from ..compress import compress_store
+    from ..rendering import Camera, render, write_png
+    from ..store import open as open_store
+
+    t1 = time.perf_counter()
     st = open_store(path)
-    if baked or not {"pca8", "vq4"} <= set(st.reps(0)):
-        compress_store(path, pca=8, vq=4, progress=not args.quiet)
+    if not {"pca8", "vq4"} <= set(st.reps(0)):
+        compress_store(path, pca=8, vq=4, progress=not quiet)
     st = open_store(path)
     f = st.scene[0]
     cam = Camera.fit(f, direction=(-1.0, 1.3, -0.9), width=1024, height=768)
@@ -78,12 +118,6 @@ def run(args: argparse.Namespace) -> int:
            else str(pp["samples"]))
     print(f"luxel demo: {len(f)} particles baked (diffuse interreflection, 3 bounces, "
           f"{pp.get('estimator', 'path')}, {smp} samples per texel), compressed and rendered in "
-          f"{time.perf_counter() - t1:.1f} s; store {path.resolve()}")
+          f"{time.perf_counter() - t1:.1f} s; store {path.resolve()}", flush=True)
     for p in pngs:
         print(f"  {p.resolve()}")
-    if args.no_view:
-        return 0
-    from ..view import serve
-
-    serve(st, open_browser=not args.no_browser)
-    return 0

@@ -1,4 +1,5 @@
-"""``luxel view STORE``: the interactive viewer in the browser (see docs/view.md)."""
+"""``luxel view FILE|STORE``: the interactive viewer in the browser, baking in the background
+(see docs/view.md)."""
 
 from __future__ import annotations
 
@@ -18,6 +19,13 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
     p.add_argument("--mode", choices=("plt", "phong", "phong-shadows"), default=None,
                    help="initial lighting mode (default: plt when the store has textures)")
+    p.add_argument("--bake", choices=("ao", "di", "none"), default="ao",
+                   help="bake what is not baked yet in the background while viewing, into a "
+                        "store beside a particle file (or --store): ao (default: ambient "
+                        "occlusion), di (diffuse interreflection), none (show what is baked)")
+    p.add_argument("--store", dest="store_path", default=None,
+                   help="the store a particle file is baked into (default: FILE's name with "
+                        ".zarr, beside it; an earlier run's bake there is resumed)")
     p.add_argument("--render", choices=("auto", "client", "server"), default="auto",
                    help="where frames are drawn: the browser's WebGL, the server's CPU "
                         "renderer, or auto (server when the browser's WebGL is software)")
@@ -31,11 +39,26 @@ def run(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         raise UsageError(f"--port must be in 0..65535, got {args.port}")
     data = args.store
+    bake = None if args.bake == "none" else args.bake
     if not is_store(data):
-        from ..io import read
+        if bake is None:
+            from ..io import read
 
-        data = read(data)
+            data = read(data)
+        else:
+            from ..view.live import store_for
+
+            st = store_for(data, args.store_path)
+            print(f"luxel view: baking into {st.path}", flush=True)
+            data = st
+    elif args.store_path is not None:
+        raise UsageError("--store is for a particle file; STORE is baked in place")
+    elif bake is not None:
+        from ..store import open as open_store
+
+        data = open_store(data, mode="r+")
     query = "&".join(f"{k}={v}" for k, v in (("mode", args.mode), ("render", args.render))
                      if v is not None and not (k == "render" and v == "auto"))
-    serve(data, host=args.host, port=args.port, open_browser=not args.no_browser, query=query)
+    serve(data, host=args.host, port=args.port, open_browser=not args.no_browser, query=query,
+          bake=bake)
     return 0

@@ -43,6 +43,8 @@ class PLTSource:
     index           (N,) int32 row of each particle in ``tex`` / ``coef``; -1 = all black
     planes          pca: (res*res, K+1) float32, per texel the mean then the K basis values
     coef            pca: (M, K) float32 dequantised coefficients
+    pending         optional (N,) bool: particles whose texture is not baked yet (a bake
+                    in progress); the ``plt`` shading lights them with Phong + shadows
     ==============  ===============================================================
     """
 
@@ -56,6 +58,7 @@ class PLTSource:
     factor: float = 1.0
     planes: np.ndarray | None = None
     coef: np.ndarray | None = None
+    pending: np.ndarray | None = None
 
     @property
     def nbytes(self) -> int:

@@ -9,7 +9,9 @@ Adding a shading is one :func:`register` call; nothing else needs editing.
 ``phong``          ambient + Lambert + Phong specular, one directional light (no shadows)
 ``phong-shadows``  the same, with a shadow ray per lit point (the paper's baseline)
 ``plt``            particle colour x T, T looked up bilinearly in the particle's baked
-                   texture (raw, culled, VQ or PCA, decoded per pixel); no secondary rays
+                   texture (raw, culled, VQ or PCA, decoded per pixel); no secondary rays.
+                   Particles a bake in progress has not reached (``PLTSource.pending``)
+                   get ``phong-shadows`` instead, so a partial bake shows as a whole picture
 ``reference-ao``   colour x T with T estimated per pixel by Monte Carlo with the bake's
 ``reference-di``   model (AmbientOcclusion / DiffuseInterreflection): the ground truth of
                    ``plt``, progressive, slow
@@ -259,7 +261,31 @@ def _phong_shading(code: int) -> tuple[Callable[[Pass], None], Callable[[Pass], 
     return shade, fused
 
 
+def _pending_phong(p: Pass) -> None:
+    """Phong + shadows over the pixels whose particle is ``pending`` (not baked yet)."""
+    pend = p.textures.pending
+    if pend is None:
+        return
+    fg = p.hits >= 0
+    sel = np.zeros(p.hits.shape, bool)
+    sel[fg] = pend[p.hits[fg]]
+    if not sel.any():
+        return
+    # The two-pass kernel over the whole raster, then a masked copy: one extra shading pass
+    # while a bake runs, instead of a third kernel family that mixes the two per pixel.
+    tmp = np.empty_like(p.image)
+    phong_kernel(p.accel, p.raster, p.hits, p.depth, p.colors, p.background,
+                 SHADE_PHONG_SHADOWS, p.phong.weights(), p.phong.world_light(p.camera),
+                 p.bands, TWO_PASS_BAND, tmp)
+    p.image[sel] = tmp[sel]
+
+
 def _plt_shade(p: Pass) -> None:
+    _plt_shade_only(p)
+    _pending_phong(p)
+
+
+def _plt_shade_only(p: Pass) -> None:
     s, pos = p.textures, p.frame.positions
     if s.kind == KIND_PCA:
         plt_pca_kernel(p.raster, p.hits, p.depth, pos, p.colors, p.background, s.planes,
@@ -277,6 +303,7 @@ def _plt_fused(p: Pass) -> None:
     else:
         splat_plt_raw(*p.splat(), p.offsets(), pos, p.colors, p.background, s.tex, s.index,
                       s.factor, s.res, s.res, s.param, p.image)
+    _pending_phong(p)  # the fused kernels fill hits and depth too
 
 
 def _reference_shade(p: Pass) -> None:

@@ -45,6 +45,8 @@ from ..scene import Frame, Scene
 MAX_LAYER_EDGE = 16384
 #: Tile index of a black (culled) particle.
 BLACK_TILE = 0xFFFFFFFF
+#: Tile index of a particle whose texture a bake in progress has not reached (Phong-lit).
+PENDING_TILE = 0xFFFFFFFE
 #: Largest PCA K the shader reconstructs (four vec4 attributes per particle).
 MAX_PCA_K = 16
 
@@ -68,6 +70,9 @@ class Textures:
     coef: np.ndarray | None = None
     lo: np.ndarray | None = None
     hi: np.ndarray | None = None
+    #: a bake in progress: (chunks done, chunks, chunk size); particles not done have
+    #: tile PENDING_TILE
+    partial: tuple[int, int, int] | None = None
 
     def meta(self) -> dict[str, Any]:
         """JSON description for the client."""
@@ -76,6 +81,9 @@ class Textures:
                              "tiles": int(len(self.tiles)),
                              "format": "u8" if self.tiles.dtype == np.uint8 else "f16",
                              "scale": self.scale}
+        if self.partial is not None:
+            d["partial"] = {"chunks_done": self.partial[0], "n_chunks": self.partial[1],
+                            "chunk_size": self.partial[2]}
         if self.coef is not None:
             d["k"] = int(len(self.tiles) - 1)
             d["stride"] = int(self.coef.shape[1])
@@ -202,6 +210,8 @@ class Source:
             return []
         st = self.store.plt_status(k)
         out = []
+        if st is not None and not st.get("complete"):
+            return ["raw"]  # a bake in progress: its finished chunks, the rest Phong-lit
         if st is not None and st.get("complete"):
             out.append("raw")
             for name in self.store.reps(k):
@@ -223,7 +233,7 @@ class Source:
             for j in ks:
                 st = self.store.plt_status(j)
                 parts.append(None if st is None else (st.get("created"), st.get("finished"),
-                                                      st.get("bake_id")))
+                                                      st.get("bake_id"), st.get("chunks_done")))
                 for name in self.store.reps(j):
                     parts.append((name, self._rep_created(j, name)))
         else:
@@ -259,6 +269,7 @@ class Source:
             d: dict[str, Any] = {"n": int(n), "reps": self.reps(k)}
             if d["reps"]:
                 st = self.store.plt_status(k)
+                d["complete"] = bool(st["complete"])
                 d["res"] = int(st["res"])
                 d["parametrization"] = str(st["params"].get("parametrization", "latlong"))
                 d["model"] = st["params"].get("model")
@@ -303,7 +314,25 @@ class Source:
         if rep not in self.reps(k):
             raise ViewError(f"frame {k} has no texture representation {rep!r} "
                             f"(available: {', '.join(self.reps(k)) or 'none'})", 404)
+        if rep == "raw":
+            from .live import partial_textures
+
+            pt = partial_textures(self.store, k)
+            if pt is not None:  # a bake in progress (cached there by its done chunks)
+                return self._partial(pt)
         return self._cached(("tex", k, rep), lambda: self._load_textures(k, rep))
+
+    def _partial(self, pt) -> Textures:
+        st = pt.status
+        n = len(pt.codes)
+        tile = np.where(pt.done, np.arange(n, dtype=np.uint32), np.uint32(PENDING_TILE))
+        u8 = pt.codes.dtype == np.uint8
+        cs = int(st["chunk_size"])
+        done = int(np.count_nonzero(pt.done[::cs]))  # a chunk's first particle: its flag
+        return Textures("atlas", int(st["res"]), str(st["params"].get("parametrization", "latlong")),
+                        pt.codes if u8 else pt.codes.astype(np.float16), tile.astype(np.uint32),
+                        pt.factor if u8 else 1.0,
+                        partial=(done, int(st["n_chunks"]), cs))
 
     def _load_textures(self, k: int, rep: str) -> Textures:
         from ..compress.store import load_rep

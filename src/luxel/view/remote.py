@@ -180,7 +180,14 @@ class RemoteRenderer:
                     if self.source.store is None or rep not in self.source.reps(k):
                         raise ViewError(f"frame {k} has no texture representation {rep!r}", 400)
                     self._checked.add((k, rep))
-                kw["plts"] = rep
+                pt = None
+                if rep == "raw":
+                    from .live import partial_textures
+
+                    pt = partial_textures(self.source.store, k)
+                # A bake in progress: its finished chunks, Phong + shadows for the rest
+                # (PLTSource.pending, handled by the plt shading itself).
+                kw["plts"] = pt.plt_source() if pt is not None else rep
             key = (cam.height, cam.width)
             if key not in self._buffers:
                 self._buffers = {key: (np.empty((cam.height, cam.width, 3), np.float32),

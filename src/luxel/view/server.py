@@ -16,7 +16,11 @@ Routes
 ``GET /api/frame/<k>/tex/<rep>/tile``    (N,) uint32 atlas tile of each particle
 ``GET /api/frame/<k>/tex/<rep>/coef``    (N, K) PCA coefficients
 ``GET /api/frame/<k>/tex/<rep>/layer/<L>?tx=&ty=``  one atlas layer (``tx`` x ``ty`` tiles)
-``WS  /ws/render``                       server-side rendering (see remote.py)
+``GET /api/status[?frame=k]``            JSON: the kernel warm-up's progress (``warmup``) and
+                                         the background bake's (``bake``, or null); ``frame``
+                                         asks the bake to do frame k next
+``WS  /ws/render``                       server-side rendering (see remote.py); frames are
+                                         rendered once the warm-up is done
 =======================================  ===================================================
 
 Binary responses carry an ``ETag`` (from the store's bake and representation timestamps) and
@@ -48,6 +52,9 @@ from .remote import RemoteRenderer, pack
 
 if TYPE_CHECKING:
     from starlette.applications import Starlette
+
+    from .live import LiveBake
+    from .warmup import Warmup
     from starlette.requests import Request
     from starlette.responses import Response
 
@@ -114,8 +121,14 @@ def _query_int(request: "Request", key: str, lo: int, hi: int) -> int:
     return int(s)
 
 
-def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
-    """The Starlette application serving ``source`` (a :class:`Source`)."""
+def make_app(source: Source, *, loopback_only: bool = True, warmup: "Warmup | None" = None,
+             bake: "LiveBake | None" = None) -> "Starlette":
+    """The Starlette application serving ``source`` (a :class:`Source`).
+
+    ``warmup``: the :class:`~luxel.view.warmup.Warmup` of the server-side renderer (made
+    here, not started, when None: call ``app.state.warmup.start()``); ``bake``: the
+    :class:`~luxel.view.live.LiveBake` whose progress ``/api/status`` reports.
+    """
     from starlette.applications import Starlette
     from starlette.middleware import Middleware
     from starlette.middleware.trustedhost import TrustedHostMiddleware
@@ -123,7 +136,10 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
     from starlette.routing import Route, WebSocketRoute
     from starlette.websockets import WebSocket, WebSocketDisconnect
 
-    remote = RemoteRenderer(source)
+    from .warmup import Warmup
+
+    remote = warmup.remote if warmup is not None else RemoteRenderer(source)
+    warm = warmup if warmup is not None else Warmup(remote)
 
     async def run(fn, *args):
         # Store reads and numpy work run off the event loop, so other tabs stay responsive.
@@ -150,6 +166,13 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
         d = await run(source.info)
         d["colormaps"] = list(COLORMAPS)
         return JSONResponse(d, headers={"Cache-Control": "no-cache"})
+
+    async def status_(request: Request) -> Response:
+        f = request.query_params.get("frame")
+        if bake is not None and f is not None and f.isdigit() and int(f) < source.n_frames:
+            await run(bake.want, int(f))
+        d = {"warmup": warm.state(), "bake": None if bake is None else await run(bake.status)}
+        return JSONResponse(d, headers={"Cache-Control": "no-store"})
 
     async def colormap(request: Request) -> Response:
         name = _name(request, "name")
@@ -207,6 +230,13 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
         return binary_response(request, data, tag, headers={
             "X-Luxel-Shape": f"{img.shape[0]},{img.shape[1]}"})
 
+    def _render_yielding(req):
+        # The bake's child process is stopped while a frame renders: both use every core.
+        if bake is None:
+            return remote.render(req)
+        with bake.paused():
+            return remote.render(req)
+
     async def ws_render(ws: WebSocket) -> None:
         # Browsers let any page open a WebSocket to localhost (no CORS), so a loopback
         # server accepts only its own page's origin (or a client that sends none).
@@ -229,8 +259,12 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
                 req, latest[0] = latest[0], None
                 if req is None:
                     continue
+                if not warm.ready.is_set():  # the page shows the warm-up's progress meanwhile
+                    await asyncio.to_thread(warm.ready.wait)
+                if bake is not None and isinstance(req, dict) and isinstance(req.get("frame"), int):
+                    await run(bake.want, req["frame"])
                 try:
-                    header, data = await run(remote.render, req)
+                    header, data = await run(_render_yielding, req)
                 except Exception as exc:  # noqa: BLE001 - keep serving this connection
                     header, data = {"error": f"server error: {type(exc).__name__}"}, b""
                 try:
@@ -266,6 +300,7 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
         Route("/", index),
         Route("/web/{path:path}", web),
         Route("/api/info", info),
+        Route("/api/status", status_),
         Route("/api/colormap/{name}", colormap),
         Route("/api/frame/{k}/tex/{rep}/{what:path}", tex),
         Route("/api/frame/{k}/{name:path}", frame_array),
@@ -274,28 +309,41 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
     middleware = []
     if loopback_only:
         middleware.append(Middleware(TrustedHostMiddleware, allowed_hosts=list(LOOPBACK)))
-    return Starlette(routes=routes, middleware=middleware,
-                     exception_handlers={ViewError: view_error, LuxelError: view_error})
+    app = Starlette(routes=routes, middleware=middleware,
+                    exception_handlers={ViewError: view_error, LuxelError: view_error})
+    app.state.warmup = warm
+    return app
 
 
 class ViewServer:
     """A running viewer server in a background thread (``url``, ``stop()``, context manager)."""
 
-    def __init__(self, data: Any, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(self, data: Any, host: str = "127.0.0.1", port: int = 0,
+                 bake: str | None = None, bake_options: tuple[str, ...] = ()) -> None:
         import uvicorn
 
+        from .warmup import Warmup
+
         self.source = data if isinstance(data, Source) else Source(data)
+        self.warmup = Warmup(RemoteRenderer(self.source))
+        self.bake: LiveBake | None = None
+        if bake is not None and self.source.store is not None:
+            from .live import LiveBake, frames_to_bake
+
+            if frames_to_bake(self.source.store):
+                self.bake = LiveBake(self.source.store, bake, bake_options)
         fam = socket.AF_INET6 if ":" in host else socket.AF_INET
         self._sock = socket.socket(fam, socket.SOCK_STREAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self._sock.bind((host, port))
         self.host, self.port = host, self._sock.getsockname()[1]
         loop = host in LOOPBACK
-        app = make_app(self.source, loopback_only=loop)
+        app = make_app(self.source, loopback_only=loop, warmup=self.warmup, bake=self.bake)
         config = uvicorn.Config(app, log_level="warning", ws="websockets-sansio", lifespan="off",
                                 timeout_graceful_shutdown=1)
         self._server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None
+        self._stopping = False
 
     @property
     def url(self) -> str:
@@ -304,8 +352,20 @@ class ViewServer:
         h = f"[{h}]" if ":" in h else h
         return f"http://{h}:{self.port}/"
 
+    def _begin(self) -> None:
+        # The warm-up first, then the bake (it would take half the cores from the compiler).
+        self.warmup.start()
+        if self.bake is not None:
+            def later() -> None:
+                self.warmup.ready.wait()
+                if not self._stopping:
+                    self.bake.start()
+            threading.Thread(target=later, daemon=True).start()
+
     def start(self) -> "ViewServer":
-        """Serve in a daemon thread; returns once the server accepts connections."""
+        """Serve in a daemon thread; returns once the server accepts connections (the
+        warm-up and the bake go on in the background: ``warmup.ready``)."""
+        self._begin()
         self._thread = threading.Thread(target=self._server.run,
                                         kwargs={"sockets": [self._sock]}, daemon=True)
         self._thread.start()
@@ -319,10 +379,20 @@ class ViewServer:
 
     def run(self) -> None:
         """Serve in this thread until interrupted (Ctrl-C)."""
-        self._server.run(sockets=[self._sock])
+        self._begin()
+        try:
+            self._server.run(sockets=[self._sock])
+        finally:
+            self._stop_bake()
+
+    def _stop_bake(self) -> None:
+        self._stopping = True
+        if self.bake is not None:
+            self.bake.stop()
 
     def stop(self) -> None:
-        """Stop serving and wait for the thread."""
+        """Stop serving (and the background bake: what it finished is kept) and wait."""
+        self._stop_bake()
         self._server.should_exit = True
         if self._thread is not None:
             self._thread.join(timeout=5)
@@ -336,7 +406,8 @@ class ViewServer:
 
 
 def serve(store_path: Any, host: str = "127.0.0.1", port: int = 0, open_browser: bool = True,
-          block: bool = True, query: str = "") -> ViewServer:
+          block: bool = True, query: str = "", bake: str | None = None,
+          bake_options: tuple[str, ...] = ()) -> ViewServer:
     """Serve the viewer for a store (path or Store) or a Scene on ``host:port``.
 
     Parameters
@@ -347,14 +418,28 @@ def serve(store_path: Any, host: str = "127.0.0.1", port: int = 0, open_browser:
     open_browser : open the page in the default browser
     block : serve until Ctrl-C (True) or return the running :class:`ViewServer` at once
     query : appended to the page's address (e.g. ``"mode=phong"``)
+    bake : "ao" or "di": bake the store's unfinished frames in the background while serving
+        (resuming what an earlier run baked); None: show what is baked
+    bake_options : more ``luxel bake`` options for that bake
 
     Returns
     -------
     the :class:`ViewServer` (stopped when ``block``; running otherwise)
     """
-    srv = ViewServer(store_path, host, port)
+    srv = ViewServer(store_path, host, port, bake=bake, bake_options=bake_options)
     url = srv.url + (f"?{query}" if query else "")
     print(f"luxel view: {srv.source.name} at {url} (Ctrl-C to stop)", flush=True)
+
+    def report() -> None:
+        srv.warmup.ready.wait()
+        st = srv.warmup.state()
+        what = f"failed: {st['error']}" if st["error"] else "kernels compiled or loaded"
+        more = ""
+        if srv.bake is not None:
+            more = f"; baking {srv.bake.model} into {srv.source.store.path} in the background"
+        print(f"luxel view: ready in {st['seconds']:.1f} s ({what}){more}", flush=True)
+
+    threading.Thread(target=report, daemon=True).start()
     if open_browser:
         threading.Timer(0.5, lambda: webbrowser.open(url)).start()
     if not block:

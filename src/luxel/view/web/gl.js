@@ -202,6 +202,11 @@ export class GLRenderer {
     return lay;
   }
 
+  // A new tile index (N,) Uint32Array for the current set: a bake in progress finished chunks.
+  updateTiles(tile) {
+    this.instanced(LOC.tile, this.buf.tile, tile, 1, this.gl.UNSIGNED_INT, true);
+  }
+
   // Layer `index` of the atlas: rows x width texels (Uint8Array or Uint16Array of halfs).
   uploadLayer(index, data, rows) {
     const gl = this.gl, t = this.tex;
@@ -233,7 +238,8 @@ export class GLRenderer {
     const d = len(sub(s.camera.eye, centre));
     const near = Math.max(d - radius * 1.01, d * 1e-4, 1e-6), far = d + radius * 1.01;
     const m = s.camera.matrices(W / H, near, far);
-    const shadows = s.mode === 'phong-shadows';
+    // plt with a bake in progress: particles not baked yet are lit with Phong + shadows.
+    const shadows = s.mode === 'phong-shadows' || (s.mode === 'plt' && !!s.pendingShadows);
     let lightVP = null;
     gl.bindVertexArray(this.vao);
     // Fixed texture units (0 atlas, 1 palette, 2 colormap, 3 shadow map), bound before any
@@ -294,6 +300,7 @@ export class GLRenderer {
     const t = this.tex;
     gl.uniform1i(u.u_atlas, 0);
     gl.uniform1i(u.u_texReady, t && t.ready && t.loaded > 0 ? 1 : 0);
+    gl.uniform1i(u.u_pendingShadows, s.pendingShadows ? 1 : 0);
     if (t) {
       const mt = t.meta;
       gl.uniform2ui(u.u_tiles, t.lay.tx, t.lay.ty);

@@ -5,6 +5,10 @@
 // as a stand-in), then its textures, one atlas layer at a time. The state (camera, lighting,
 // representation, frame, colours, back end) lives in the URL's hash, so a view can be shared.
 // window.luxel exposes the viewer to tests and benchmarks (see docs/view.md).
+//
+// While the server warms up (compiles or loads its kernels) and while a bake runs in the
+// background (`luxel view FILE`), /api/status is polled: the page says what it waits for,
+// and the finished chunks' textures replace the Phong + shadows stand-in as they arrive.
 import { Camera, add, cross, len, norm, scale, sub } from './camera.js';
 import { GLRenderer } from './gl.js';
 import { RemoteRenderer } from './remote.js';
@@ -17,6 +21,7 @@ const PHONG = [0.25, 0.75, 0.25, 40];         // luxel.render.Phong defaults
 const LIGHT = [-0.1, 0.5, 0.85];              // camera space: right, up, towards the viewer
 const BACKGROUND = [1, 1, 1];                 // linear white, as luxel.render
 const MODES = ['plt', 'phong', 'phong-shadows'];
+const PENDING = 0xFFFFFFFE;                  // tile of a particle a bake has not reached yet
 
 const params = new URLSearchParams(location.search);
 for (const [k, v] of new URLSearchParams(location.hash.slice(1))) params.set(k, v);
@@ -26,6 +31,9 @@ const S = {                                   // the viewer's state
   render: 'client', camera: null, playing: false, size: null,
 };
 let gl = null, remote = null, glError = null;
+let warm = { ready: false }, bake = null;     // the server's /api/status (see pollStatus)
+let autoMode = false;                         // the lighting was not chosen: follow the bake
+let firstFrame = null;                        // epoch ms of the first frame shown (benchmarks)
 let notice = '';   // a lasting message (why this back end), shown when no progress is
 const status = (msg, error = false) => { $('status').textContent = msg || notice; $('status').className = error ? 'error' : ''; };
 
@@ -140,12 +148,14 @@ function drawNow() {
   if (!current.geometry) return;
   if (S.render === 'server') { requestRemote(); return; }
   gl.draw({ camera: S.camera, mode: S.mode, color: current.color, background: BACKGROUND,
-    light: worldLight(S.camera), phong: PHONG, bounds: current.geometry.bounds });
+    light: worldLight(S.camera), phong: PHONG, bounds: current.geometry.bounds,
+    pendingShadows: baking(S.frame) });
   tick();
 }
 
 function tick() {
   drawn++;
+  if (firstFrame === null) firstFrame = performance.timeOrigin + performance.now();
   const t = performance.now();
   fpsTimes.push(t);
   while (fpsTimes.length && fpsTimes[0] < t - 1000) fpsTimes.shift();
@@ -172,7 +182,9 @@ function remoteView() {
   const c = S.camera, spec = colorSpec();
   const canvas = $('gl');
   const f = Math.min(1, REMOTE_EDGE / Math.max(canvas.width, canvas.height));
-  return { frame: S.frame, mode: S.mode, rep: S.rep, eye: c.eye, target: c.target, up: c.up,
+  // plt on a frame the bake has not started: all of it is the Phong + shadows stand-in.
+  const mode = S.mode === 'plt' && !S.info.frames[S.frame].reps.includes(S.rep) ? 'phong-shadows' : S.mode;
+  return { frame: S.frame, mode, rep: S.rep, eye: c.eye, target: c.target, up: c.up,
     fov: c.fov, width: Math.max(16, Math.round(canvas.width * f)),
     height: Math.max(16, Math.round(canvas.height * f)),
     color_by: spec.by, cmap: S.cmap, format: params.get('format') || 'jpeg' };
@@ -201,6 +213,7 @@ async function loadColors(k) {
 async function loadTextures(k, rep, gen) {
   if (!gl || S.render !== 'client') return;
   gl.clearTextures();
+  live = null;
   if (S.mode !== 'plt' || !S.info.frames[k].reps.includes(rep)) return;
   const base = `frame/${k}/tex/${encodeURIComponent(rep)}`;
   const meta = await getJSON(api(`${base}/meta`));
@@ -209,6 +222,7 @@ async function loadTextures(k, rep, gen) {
     meta.kind === 'pca' ? getBytes(api(`${base}/coef`)).then((r) => r.buf) : null]);
   if (gen !== generation) return;
   const lay = gl.beginTextures(meta, tile, coef && (meta.coef_format === 'u8' ? new Uint8Array(coef) : new Uint16Array(coef)));
+  live = meta.partial ? { k, rep, base, lay, meta, done: doneChunks(tile, meta), busy: false } : null;
   for (let L = 0; L < lay.layers; L++) {
     status(`textures ${rep}: layer ${L + 1} of ${lay.layers}`);
     const { buf, headers } = await getBytes(api(`${base}/layer/${L}?tx=${lay.tx}&ty=${lay.ty}`));
@@ -220,6 +234,121 @@ async function loadTextures(k, rep, gen) {
     if (((L + 1) & L) === 0 || L === lay.layers - 1) requestDraw();
   }
   status('');
+}
+
+// ---- a bake in progress ------------------------------------------------------------------
+let live = null;   // the partial texture set on the GPU: {k, rep, base, lay, meta, done}
+
+function baking(k) {
+  const f = bake && bake.frames[k];
+  return !!f && !f.complete;
+}
+
+function doneChunks(tile, meta) {
+  const cs = meta.partial.chunk_size, n = tile.length, done = new Uint8Array(meta.partial.n_chunks);
+  for (let c = 0; c < done.length; c++) done[c] = c * cs < n && tile[c * cs] !== PENDING ? 1 : 0;
+  return done;
+}
+
+// More chunks are done: fetch the atlas layers holding them, then the new tile index (so
+// no particle points at a tile that has not arrived), and draw.
+async function refreshLive(gen) {
+  const L0 = live;
+  if (!L0 || L0.busy || S.render !== 'client' || !gl) return;
+  L0.busy = true;
+  try {
+    const meta = await getJSON(api(`${L0.base}/meta`));
+    if (!meta.partial) { if (gen === generation) await apply(); return; }   // finished: the final set
+    const tile = new Uint32Array((await getBytes(api(`${L0.base}/tile`))).buf);
+    if (gen !== generation || live !== L0) return;
+    const done = doneChunks(tile, meta), cs = meta.partial.chunk_size, per = L0.lay.tx * L0.lay.ty;
+    const layers = new Set();
+    for (let c = 0; c < done.length; c++) {
+      if (done[c] && !L0.done[c]) {
+        layers.add(Math.floor(c * cs / per));
+        layers.add(Math.floor(Math.min(tile.length - 1, (c + 1) * cs - 1) / per));
+      }
+    }
+    for (const L of [...layers].sort((a, b) => a - b)) {
+      const { buf, headers } = await getBytes(api(`${L0.base}/layer/${L}?tx=${L0.lay.tx}&ty=${L0.lay.ty}`));
+      if (gen !== generation || live !== L0) return;
+      const rows = Number(headers.get('X-Luxel-Shape').split(',')[0]);
+      gl.uploadLayer(L, meta.format === 'u8' ? new Uint8Array(buf) : new Uint16Array(buf), rows);
+    }
+    gl.updateTiles(tile);
+    L0.done = done;
+    L0.meta = meta;
+    requestDraw();
+  } finally { L0.busy = false; }
+}
+
+function describeBake(b) {
+  if (!b) return '';
+  const f = b.frames[S.frame];
+  const what = b.model === 'di' ? 'diffuse interreflection' : 'ambient occlusion';
+  if (f.error) return `bake of frame ${S.frame + 1} failed: ${f.error}`;
+  if (f.complete) {
+    const left = b.frames.filter((x) => !x.complete).length;
+    return left ? `${what} baked; ${left} frame(s) to go` : `${what} baked`;
+  }
+  if (f.n_chunks === null) return b.baking === null && !warm.ready ? `${what}: starts after the warm-up` : `${what}: starting`;
+  const pct = Math.floor(100 * f.chunks_done / f.n_chunks);
+  const pre = f.prepass_chunks_done !== undefined && f.prepass_chunks_done < f.n_chunks
+    ? ` (pre-pass ${f.prepass_chunks_done}/${f.n_chunks})` : '';
+  return `baking ${what}: ${f.chunks_done} / ${f.n_chunks} chunks (${pct} %)${pre}`;
+}
+
+function showWait() {
+  const el = $('wait');
+  if (warm.ready || S.render !== 'server') { el.hidden = true; return; }
+  el.hidden = false;
+  el.textContent = `The server is preparing its renderer: ${warm.step} (step ${warm.done + 1} of ${warm.total}, ${warm.seconds.toFixed(0)} s). ` +
+    'Kernels are compiled once per machine and luxel version, then loaded in about a second.';
+}
+
+// Poll the server's warm-up and bake; react to what changed.
+let polling = false;
+async function pollStatus() {
+  if (polling) return;
+  polling = true;
+  try {
+    const st = await getJSON(api(`status?frame=${S.frame}`));
+    const wasReady = warm.ready;
+    warm = st.warmup;
+    const before = bake && bake.frames[S.frame];
+    bake = st.bake;
+    showWait();
+    $('bake').textContent = describeBake(bake);
+    if (!wasReady && warm.ready && warm.error) status(`server warm-up failed: ${warm.error}`, true);
+    if (bake) {
+      let infoChanged = false;
+      bake.frames.forEach((f, k) => {
+        const reps = S.info.frames[k].reps;
+        if (f.n_chunks !== null && !reps.length) { S.info.frames[k].reps = ['raw']; infoChanged = true; }
+      });
+      const f = bake.frames[S.frame];
+      if (before && f.complete && !before.complete) {
+        S.info = { ...await getJSON(api('info')), colormaps: S.info.colormaps };   // the final reps
+        fillMenus(); $('mode').value = S.mode; $('rep').value = S.rep;
+        infoChanged = true;
+      }
+      if (infoChanged) {
+        $('mode').options[0].disabled = !S.info.frames[S.frame].reps.length;
+        if (autoMode && S.info.frames[S.frame].reps.length && S.mode !== 'plt') { S.mode = 'plt'; $('mode').value = 'plt'; }
+        if (S.mode === 'plt') { apply(); return; }
+      }
+      const changed = !before || before.chunks_done !== f.chunks_done || before.complete !== f.complete;
+      if (changed && S.mode === 'plt') {
+        if (S.render === 'server') requestDraw();
+        else if (live && live.k === S.frame) refreshLive(generation);
+        else if (!live && f.n_chunks !== null && S.info.frames[S.frame].reps.includes(S.rep)) apply();
+      }
+    }
+    if (!wasReady && warm.ready && S.render === 'server') requestDraw();
+  } catch (e) { /* the server may be gone: the WebSocket says so */ }
+  finally { polling = false; }
+  const busy = !warm.ready || (bake && bake.running);
+  setTimeout(pollStatus, busy ? 700 : 5000);
 }
 
 // Apply S: fetch what the current frame/colours/textures need, then draw. Resolves when
@@ -345,7 +474,7 @@ function bindControls() {
     requestDraw();
   }, { passive: false });
   $('reset').onclick = () => { S.camera = fitCamera(); requestDraw(); };
-  $('mode').onchange = (e) => { S.mode = e.target.value; apply(); };
+  $('mode').onchange = (e) => { S.mode = e.target.value; autoMode = false; apply(); };
   $('rep').onchange = (e) => { S.rep = e.target.value; apply(); };
   $('colorBy').onchange = (e) => { S.colorBy = e.target.value; apply({ textures: false }); };
   $('cmap').onchange = (e) => { S.cmap = e.target.value; apply({ textures: false }); };
@@ -360,7 +489,7 @@ function bindControls() {
     const k = e.key;
     const orbit = (x, y) => { S.camera.orbit(x, y); requestDraw(); };
     if (k === 'r' || k === 'R') { S.camera = fitCamera(); requestDraw(); }
-    else if (k >= '1' && k <= '3') { S.mode = MODES[Number(k) - 1]; $('mode').value = S.mode; apply(); }
+    else if (k >= '1' && k <= '3') { S.mode = MODES[Number(k) - 1]; autoMode = false; $('mode').value = S.mode; apply(); }
     else if (k === 't' || k === 'T') { const reps = S.info.frames[S.frame].reps; if (reps.length) { S.rep = cycle(reps, S.rep); $('rep').value = S.rep; apply(); } }
     else if (k === 'c' || k === 'C') { S.colorBy = cycle([...$('colorBy').options].map((o) => o.value), S.colorBy); $('colorBy').value = S.colorBy; apply({ textures: false }); }
     else if (k === ' ') { e.preventDefault(); togglePlay(); }
@@ -429,7 +558,8 @@ async function main() {
   S.info = await getJSON(api('info'));
   fillMenus();
   const reps = S.info.frames[0].reps;
-  S.mode = MODES.includes(params.get('mode')) ? params.get('mode') : (reps.length ? 'plt' : 'phong-shadows');
+  autoMode = !MODES.includes(params.get('mode'));
+  S.mode = !autoMode ? params.get('mode') : (reps.length ? 'plt' : 'phong-shadows');
   if (S.mode === 'plt' && !reps.length) S.mode = 'phong-shadows';
   S.rep = reps.includes(params.get('rep')) ? params.get('rep') : (reps[0] || 'raw');
   S.frame = Math.min(Math.max(0, Number(params.get('frame')) || 0), S.info.n_frames - 1);
@@ -449,6 +579,7 @@ async function main() {
   resize();
   S.camera = Camera.fromParams(params) || fitCamera();
   bindControls();
+  await pollStatus();   // what the server waits for (warm-up) and bakes, before the first draw
   setRender(which);
   if (want === 'auto' && which === 'server' && gl) {
     notice = `software WebGL (${gl.rendererName.slice(0, 40)}): frames are rendered on the server (G switches)`;
@@ -461,6 +592,9 @@ async function main() {
 window.luxel = {
   state: S,
   ready: null,
+  // Epoch ms of the first frame shown (null before); the server's last /api/status.
+  firstFrame: () => firstFrame,
+  status: () => ({ warmup: warm, bake }),
   // Set state fields ({mode, rep, frame, colorBy, cmap, camera: {eye, target, up, fov}, render}),
   // load what they need and draw; resolves once drawn (server mode: once the frame arrived).
   async set(p = {}) {

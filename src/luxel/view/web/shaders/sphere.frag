@@ -9,6 +9,9 @@
 //                    T = mean + sum_k c_k basis_k (linear, so filtering each tile is exact).
 //   1 phong          ambient + Lambert + specular (luxel.render.Phong's defaults)
 //   2 phong-shadows  the same, the light's visibility from a shadow map (2x2 PCF)
+//   A particle whose tile is PENDING (a bake in progress has not reached it) is lit with
+//   Phong + shadows in plt mode, as the CPU renderer's plt shading does (PLTSource.pending);
+//   u_pendingShadows also gives the stand-in before any texture arrived its shadows then.
 // Output: sRGB(clip(linear)), the encoding of luxel.write_png, so images compare.
 // Texture conventions (DESIGN.md): rows = polar angle theta from +z (row 0 at the north pole),
 // latlong row = theta / pi * H or equal-area row = (1 - z) / 2 * H; columns = phi = atan2(y, x)
@@ -25,6 +28,7 @@ uniform vec3 u_background;
 
 // Textures.
 uniform bool u_texReady;          // false while textures are still arriving: Phong stand-in
+uniform bool u_pendingShadows;    // the stand-in (and PENDING particles) with shadows
 uniform highp sampler2DArray u_atlas;
 uniform uvec2 u_tiles;            // tiles per layer (x, y)
 uniform int u_res;
@@ -52,6 +56,7 @@ out vec4 o_color;
 
 const float PI = 3.14159265358979;
 const uint BLACK = 0xFFFFFFFFu;
+const uint PENDING = 0xFFFFFFFEu;
 
 float tileValue(uint tile, vec2 rc) {
     uint per = u_tiles.x * u_tiles.y;
@@ -120,10 +125,11 @@ void main() {
     if (!hitSphere(hit, n, rd)) discard;
     gl_FragDepth = depthOf(hit);
     vec3 lin;
-    if (u_mode == 0 && u_texReady && (u_pca || v_tile == BLACK || v_tile < u_tilesLoaded)) {
+    if (u_mode == 0 && u_texReady && v_tile != PENDING
+            && (u_pca || v_tile == BLACK || v_tile < u_tilesLoaded)) {
         lin = v_color * pltValue(n);
     } else {
-        lin = phong(hit, n, rd, u_mode == 2);
+        lin = phong(hit, n, rd, u_mode == 2 || (u_mode == 0 && (u_pendingShadows || v_tile == PENDING)));
     }
     o_color = vec4(srgb(lin), 1.0);
 }

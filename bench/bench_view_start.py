@@ -1,0 +1,101 @@
+"""Time from ``luxel view FILE`` to the first frame drawn in the page, cold and warm.
+
+Cold: an empty numba cache (``XDG_CACHE_HOME`` set to a fresh temporary folder, so every
+kernel is compiled); warm: the same folder again (every kernel loaded from the cache). The
+store beside the file is removed before each run (``--keep-store`` keeps it), so each run
+also creates the store, and the background bake starts after the warm-up as for a user.
+
+The page is Debian's Chromium, headless, as in tests/test_view_browser.py; its WebGL is
+llvmpipe (software), so ``auto`` picks server-side rendering: the first frame is the
+server's first CPU-rendered frame, drawn into the page. The time is from just before the
+process is started to the page's ``window.luxel.firstFrame()`` (epoch ms, from the page's
+clock; same machine).
+
+    python bench/bench_view_start.py FILE [--runs cold,warm] [--size 1024x768]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+CHROMIUM = "/usr/bin/chromium"
+FLAGS = ["--no-sandbox", "--disable-quic", "--no-first-run", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync", "--use-gl=angle",
+         "--use-angle=gl-egl", "--ignore-gpu-blocklist"]
+
+
+def one(file: Path, cache: Path, size: str, keep_store: bool, extra: list[str]) -> dict:
+    from playwright.sync_api import sync_playwright
+
+    store = file.with_name(file.stem + ".zarr")
+    if not keep_store:
+        shutil.rmtree(store, ignore_errors=True)
+    env = dict(os.environ, XDG_CACHE_HOME=str(cache))
+    env.pop("NUMBA_CACHE_DIR", None)
+    with sync_playwright() as p, tempfile.TemporaryDirectory() as prof:
+        ctx = p.chromium.launch_persistent_context(prof, executable_path=CHROMIUM,
+                                                   headless=True, args=FLAGS)
+        page = ctx.new_page()
+        t0 = time.time()
+        proc = subprocess.Popen([sys.executable, "-m", "luxel.cli", "view", str(file),
+                                 "--no-browser", *extra], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+        lines, url = [], None
+        try:
+            while url is None:
+                line = proc.stdout.readline()
+                if not line:
+                    raise RuntimeError("luxel view exited:\n" + "".join(lines))
+                lines.append(line)
+                m = re.search(r"at (http://\S+)", line)
+                if m:
+                    url = m.group(1)
+            t_url = time.time()
+            page.goto(url + f"#size={size}")
+            page.wait_for_function("window.luxel && window.luxel.firstFrame() !== null",
+                                   timeout=600_000, polling=50)
+            t_first = page.evaluate("window.luxel.firstFrame()") / 1e3
+            render = page.evaluate("window.luxel.state.render")
+            ready = None
+            while ready is None:
+                line = proc.stdout.readline()
+                lines.append(line)
+                m = re.search(r"ready in ([\d.]+) s", line)
+                if m:
+                    ready = float(m.group(1))
+                if not line:
+                    break
+        finally:
+            proc.terminate()
+            proc.wait(timeout=20)
+            ctx.close()
+    return {"url_s": round(t_url - t0, 2), "first_frame_s": round(t_first - t0, 2),
+            "server_ready_s": ready, "render": render}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("file", type=Path)
+    ap.add_argument("--runs", default="cold,warm")
+    ap.add_argument("--size", default="1024x768")
+    ap.add_argument("--keep-store", action="store_true")
+    ap.add_argument("--cache", type=Path, default=None, help="XDG_CACHE_HOME (default: fresh)")
+    ap.add_argument("extra", nargs="*", help="more `luxel view` options (after --)")
+    a = ap.parse_args()
+    cache = a.cache or Path(tempfile.mkdtemp(prefix="luxel-cold-cache-"))
+    print(f"cache {cache}; {os.cpu_count()} cpus; load {os.getloadavg()[0]:.1f}", flush=True)
+    for run in a.runs.split(","):
+        r = one(a.file.resolve(), cache, a.size, a.keep_store, a.extra)
+        print(f"{run}: {r}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,292 @@
+"""The viewer's background bake: ``luxel view FILE`` bakes while the page is open.
+
+Everything the viewer knows about baking lives in this module (the bake's internals are
+refactored elsewhere; the viewer uses only ``luxel bake``'s command line, the store's public
+reads ``Store.plt_status`` / ``Store.plts(..., allow_incomplete=True)``, and
+:func:`luxel.baking.prepare_store` to make the store beside the file).
+
+* :func:`store_for` makes (or reopens, for the store's resume) the store a file is viewed
+  and baked through: ``traj.lammpstrj`` -> ``traj.zarr`` beside it, or ``--store PATH``.
+* :class:`LiveBake` runs ``luxel bake STORE --frames K`` in a child process, one frame at a
+  time, the frame the page shows first (:meth:`LiveBake.want`). A child process rather than
+  a thread: the bake and the server-side renderer both run numba's parallel kernels, and a
+  process can be paused (SIGSTOP) while a frame renders and resumed after (SIGCONT), so on
+  a 2-core machine an orbit is not slowed by the bake; it also runs at a lower priority
+  (nice 10). Killing the viewer, or the child, loses at most the chunks in flight: each
+  finished chunk is written with its done flag, and the next run resumes.
+* :func:`partial_textures` reads an unfinished bake: the stored codes plus the (N,) mask of
+  particles whose chunk is done, re-read only when the number of done chunks changed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: ``--bake`` choices: the ``luxel bake`` options of each.
+MODELS: dict[str, list[str]] = {"ao": ["--model", "ao"], "di": ["--model", "di"]}
+
+
+def store_for(path: str | os.PathLike[str], store: str | os.PathLike[str] | None = None,
+              read_options: dict | None = None):
+    """The store that particle file ``path`` is viewed and baked through (opened "r+").
+
+    ``store`` defaults to the file's name with ``.zarr`` for its suffix, beside it. An
+    existing store of the same scene is reopened (its bake resumes); one of another scene is
+    a BakeError naming it (nothing baked is touched).
+    """
+    from ..baking import prepare_store
+
+    p = Path(path)
+    out = Path(store) if store is not None else p.with_name(p.stem + ".zarr")
+    if out.resolve() == p.resolve():
+        out = p.with_name(p.name + ".zarr")
+    return prepare_store(p, out, read_options)
+
+
+def frames_to_bake(store) -> list[int]:
+    """Frames of ``store`` (a Store) whose bake is missing or unfinished."""
+    out = []
+    for k in range(store.n_frames):
+        st = store.plt_status(k)
+        if st is None or not st.get("complete"):
+            out.append(k)
+    return out
+
+
+class LiveBake:
+    """Bakes the unfinished frames of a store in a child process while the viewer runs.
+
+    Parameters
+    ----------
+    store : the :class:`luxel.store.Store` (its path is handed to ``luxel bake``)
+    model : "ao" or "di" (a key of :data:`MODELS`)
+    options : more ``luxel bake`` options (e.g. ``["--samples", "16"]``)
+    nice : niceness added to the child (it yields the cores to the server's renders)
+    quiet : no progress output from the child
+    """
+
+    def __init__(self, store, model: str = "ao", options: "list[str] | tuple[str, ...]" = (),
+                 nice: int = 10, quiet: bool = True) -> None:
+        if model not in MODELS:
+            raise ValueError(f"bake model must be one of {', '.join(MODELS)}, got {model!r}")
+        self.store, self.model, self.nice, self.quiet = store, model, int(nice), quiet
+        self.options = [str(o) for o in options]
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+        self._want: int | None = None
+        self._proc: subprocess.Popen | None = None
+        self._frame: int | None = None  # the frame the child bakes
+        self._paused = 0
+        self._stopped = False
+        self._thread: threading.Thread | None = None
+        self._failed: dict[int, str] = {}
+        self.started: float | None = None
+
+    # -- control ------------------------------------------------------------------------
+    def start(self) -> "LiveBake":
+        """Start baking in the background (returns at once)."""
+        self.started = time.time()
+        self._thread = threading.Thread(target=self._loop, name="luxel-live-bake", daemon=True)
+        self._thread.start()
+        return self
+
+    def want(self, k: int) -> None:
+        """Bake frame ``k`` next (the page moved to it); a child baking another frame is
+        stopped (its finished chunks are kept) and restarted on ``k``."""
+        with self._lock:
+            self._want = int(k)
+            proc, frame = self._proc, self._frame
+        if proc is not None and frame is not None and frame != k and k in frames_to_bake_one(
+                self.store, k):
+            self._signal(signal.SIGTERM)
+        self._wake.set()
+
+    @contextlib.contextmanager
+    def paused(self) -> Iterator[None]:
+        """While inside, the child is stopped (SIGSTOP), so a frame renders on every core."""
+        with self._lock:
+            self._paused += 1
+            if self._paused == 1:
+                self._signal_locked(signal.SIGSTOP)
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._paused -= 1
+                if self._paused == 0:
+                    self._signal_locked(signal.SIGCONT)
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Wait until every frame is baked (or the bake gave up); True when all are baked."""
+        if self._thread is not None:
+            self._thread.join(timeout)
+        return not frames_to_bake(self.store)
+
+    def stop(self) -> None:
+        """Stop the child (what it finished is in the store) and the background thread."""
+        self._stopped = True
+        self._signal(signal.SIGTERM)
+        self._wake.set()
+        proc = self._proc
+        if proc is not None:
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+
+    def _signal(self, sig: int) -> None:
+        with self._lock:
+            self._signal_locked(sig)
+
+    def _signal_locked(self, sig: int) -> None:
+        p = self._proc
+        if p is not None and p.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                p.send_signal(sig)
+                if sig == signal.SIGTERM:
+                    p.send_signal(signal.SIGCONT)  # a stopped process must run to exit
+
+    # -- the loop -----------------------------------------------------------------------
+    def _next_frame(self) -> int | None:
+        todo = [k for k in frames_to_bake(self.store) if k not in self._failed]
+        if not todo:
+            return None
+        with self._lock:
+            w = self._want
+        return w if w in todo else todo[0]
+
+    def _command(self, k: int) -> list[str]:
+        cmd = [sys.executable, "-m", "luxel.cli", "bake", str(self.store.path),
+               "--frames", str(k), *MODELS[self.model], *self.options]
+        return cmd + (["--quiet"] if self.quiet else [])
+
+    def _loop(self) -> None:
+        while not self._stopped:
+            k = self._next_frame()
+            if k is None:
+                return
+            nice = self.nice
+
+            def lower() -> None:  # in the child, before exec
+                os.nice(nice)
+                with contextlib.suppress(Exception):  # Linux: die with the viewer
+                    import ctypes
+
+                    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
+
+            out = subprocess.DEVNULL if self.quiet else None
+            with self._lock:
+                if self._stopped:
+                    return
+                self._frame = k
+                self._proc = subprocess.Popen(self._command(k), stdout=out, stderr=subprocess.PIPE,
+                                              preexec_fn=lower)
+                if self._paused:
+                    self._signal_locked(signal.SIGSTOP)
+            _, err = self._proc.communicate()
+            rc = self._proc.returncode
+            with self._lock:
+                self._proc, self._frame = None, None
+            if rc != 0 and rc != -signal.SIGTERM and not self._stopped:
+                # A bake that fails (e.g. another bake's parameters already in the store)
+                # is reported on the page, not retried forever.
+                self._failed[k] = (err or b"").decode(errors="replace").strip()[-500:] or f"exit {rc}"
+
+    # -- what the page shows ------------------------------------------------------------
+    def status(self) -> dict[str, Any]:
+        """JSON: ``model``, ``baking`` (frame or None), ``paused``, ``frames``: per frame
+        ``chunks_done``, ``n_chunks``, ``complete``, and ``error`` where a bake failed."""
+        frames = []
+        for k in range(self.store.n_frames):
+            st = self.store.plt_status(k)
+            d: dict[str, Any] = {"chunks_done": 0, "n_chunks": None, "complete": False}
+            if st is not None:
+                d.update(chunks_done=int(st["chunks_done"]), n_chunks=int(st["n_chunks"]),
+                         complete=bool(st["complete"]))
+                if st.get("prepass"):
+                    d["prepass_chunks_done"] = int(st.get("prepass_chunks_done", 0))
+            if k in self._failed:
+                d["error"] = self._failed[k]
+            frames.append(d)
+        return {"model": self.model, "baking": self._frame, "paused": self._paused > 0,
+                "running": self._thread is not None and self._thread.is_alive(),
+                "seconds": None if self.started is None else round(time.time() - self.started, 1),
+                "frames": frames}
+
+
+def frames_to_bake_one(store, k: int) -> list[int]:
+    """``[k]`` if frame ``k``'s bake is unfinished, else ``[]``."""
+    st = store.plt_status(k)
+    return [k] if st is None or not st.get("complete") else []
+
+
+class PartialTextures:
+    """The textures of one frame of an unfinished bake, as the viewer serves them.
+
+    ``codes`` (N, res, res) as stored (uint8 codes or float16), ``done`` (N,) bool, ``status``
+    the store's ``plt_status``; made by :func:`partial_textures`.
+    """
+
+    def __init__(self, codes: np.ndarray, done: np.ndarray, status: dict) -> None:
+        self.codes, self.done, self.status = codes, done, status
+        self._plt = None
+
+    @property
+    def factor(self) -> float:
+        """T per stored unit."""
+        return float(self.status["scale"]) / 255.0 if self.status["dtype"] == "uint8" else 1.0
+
+    def plt_source(self):
+        """The :class:`luxel.rendering.PLTSource` of these textures, pending where not done."""
+        if self._plt is None:
+            from .._sphere import PARAMETRIZATIONS
+            from ..rendering.plt import KIND_TABLE, PLTSource
+
+            n, res = self.codes.shape[0], self.codes.shape[1]
+            tex = self.codes.reshape(n, res * res)
+            if tex.dtype != np.uint8:
+                tex = tex.astype(np.float32)
+            index = np.where(self.done, np.arange(n, dtype=np.int32), -1).astype(np.int32)
+            param = PARAMETRIZATIONS[str(self.status["params"].get("parametrization", "latlong"))]
+            self._plt = PLTSource(KIND_TABLE, n, res, param, "raw (baking)", index,
+                                  tex=np.ascontiguousarray(tex), factor=self.factor,
+                                  pending=~self.done)
+        return self._plt
+
+
+_CACHE: dict[tuple[str, int], tuple[tuple, PartialTextures]] = {}
+_CACHE_LOCK = threading.Lock()
+
+
+def partial_textures(store, k: int) -> PartialTextures | None:
+    """Frame ``k``'s unfinished bake (None when it has none or it is complete), re-read from
+    the store only when its done chunks changed (a read is ~0.3 s at 0.5M particles)."""
+    st = store.plt_status(k)
+    if st is None or st.get("complete"):
+        return None
+    key = (str(store.path), k)
+    stamp = (st.get("created"), st.get("bake_id"), int(st["chunks_done"]))
+    with _CACHE_LOCK:
+        hit = _CACHE.get(key)
+        if hit is not None and hit[0] == stamp:
+            return hit[1]
+    codes, _, done = store.plts(k, allow_incomplete=True, decode=False)
+    pt = PartialTextures(codes, np.asarray(done, bool), st)
+    with _CACHE_LOCK:
+        for old in [c for c in _CACHE if c[0] == key[0] and c != key and len(_CACHE) >= 2]:
+            del _CACHE[old]
+        _CACHE[key] = (stamp, pt)
+    return pt
