@@ -11,8 +11,8 @@ reads ``Store.plt_status`` / ``Store.plts(..., allow_incomplete=True)``, and
   time, the frame the page shows first (:meth:`LiveBake.want`). A child process rather than
   a thread: the bake and the server-side renderer both run numba's parallel kernels, and a
   process can be paused (SIGSTOP) while a frame renders and resumed after (SIGCONT), so on
-  a 2-core machine an orbit is not slowed by the bake; it also runs at a lower priority
-  (nice 10). Killing the viewer, or the child, loses at most the chunks in flight: each
+  a 2-core machine an orbit is not slowed by the bake; it may also run at a lower priority
+  (``nice``, 0 by default: the pause is what keeps renders fast). Killing the viewer, or the child, loses at most the chunks in flight: each
   finished chunk is written with its done flag, and the next run resumes.
 * :func:`partial_textures` reads an unfinished bake: the stored codes plus the (N,) mask of
   particles whose chunk is done, re-read only when the number of done chunks changed.
@@ -77,7 +77,7 @@ class LiveBake:
     """
 
     def __init__(self, store, model: str = "ao", options: "list[str] | tuple[str, ...]" = (),
-                 nice: int = 10, quiet: bool = True) -> None:
+                 nice: int = 0, quiet: bool = True) -> None:
         if model not in MODELS:
             raise ValueError(f"bake model must be one of {', '.join(MODELS)}, got {model!r}")
         self.store, self.model, self.nice, self.quiet = store, model, int(nice), quiet

@@ -337,6 +337,8 @@ class ViewServer:
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self._sock.bind((host, port))
         self.host, self.port = host, self._sock.getsockname()[1]
+        # Listening at once: a browser opened before uvicorn runs waits instead of failing.
+        self._sock.listen(128)
         loop = host in LOOPBACK
         app = make_app(self.source, loopback_only=loop, warmup=self.warmup, bake=self.bake)
         config = uvicorn.Config(app, log_level="warning", ws="websockets-sansio", lifespan="off",

@@ -328,11 +328,13 @@ async function pollStatus() {
       });
       const f = bake.frames[S.frame];
       if (before && f.complete && !before.complete) {
-        S.info = { ...await getJSON(api('info')), colormaps: S.info.colormaps };   // the final reps
-        fillMenus(); $('mode').value = S.mode; $('rep').value = S.rep;
+        S.info = await getJSON(api('info'));   // the final representations
         infoChanged = true;
       }
       if (infoChanged) {
+        const mode = S.mode, rep = S.rep;
+        fillMenus(); S.mode = mode; $('mode').value = mode; $('rep').value = rep;
+        $('colorBy').value = S.colorBy; $('cmap').value = S.cmap;
         $('mode').options[0].disabled = !S.info.frames[S.frame].reps.length;
         if (autoMode && S.info.frames[S.frame].reps.length && S.mode !== 'plt') { S.mode = 'plt'; $('mode').value = 'plt'; }
         if (S.mode === 'plt') { apply(); return; }
@@ -346,9 +348,11 @@ async function pollStatus() {
     }
     if (!wasReady && warm.ready && S.render === 'server') requestDraw();
   } catch (e) { /* the server may be gone: the WebSocket says so */ }
-  finally { polling = false; }
-  const busy = !warm.ready || (bake && bake.running);
-  setTimeout(pollStatus, busy ? 700 : 5000);
+  finally {
+    polling = false;
+    const busy = !warm.ready || (bake && bake.running);
+    setTimeout(pollStatus, busy ? 700 : 5000);
+  }
 }
 
 // Apply S: fetch what the current frame/colours/textures need, then draw. Resolves when
@@ -600,6 +604,7 @@ window.luxel = {
   async set(p = {}) {
     if (p.camera) S.camera = new Camera(p.camera.eye, p.camera.target, p.camera.up || [0, 0, 1], p.camera.fov || 30);
     for (const k of ['mode', 'rep', 'frame', 'colorBy', 'cmap']) if (p[k] !== undefined) S[k] = p[k];
+    if (p.mode !== undefined) autoMode = false;
     for (const [k, id] of [['mode', 'mode'], ['rep', 'rep'], ['colorBy', 'colorBy'], ['cmap', 'cmap']]) $(id).value = S[k];
     if (p.render) setRender(p.render);
     if (S.render === 'server') {

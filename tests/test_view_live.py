@@ -1,0 +1,130 @@
+"""``luxel view FILE``: the background bake, partial textures in both modes, the warm-up.
+
+No browser here (tests/test_view_live_browser.py has the page): the plt shading of a
+partial texture set (PLTSource.pending) against Phong + shadows and plt; the viewer as a
+real process baking a plain file into the store beside it, killed mid-bake and restarted
+(the bake resumes and ends bit-for-bit equal to a one-shot bake); the warm-up's report.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import luxel
+from luxel.rendering import Camera, Renderer
+from luxel.rendering.plt import KIND_TABLE, PLTSource
+
+pytestmark = pytest.mark.timeout(600)
+
+#: ~17k particles: 5 chunks of 4096, a few seconds of AO per chunk on 2 cores.
+BLOCK = (30, 30, 20)
+
+
+def write_block(path: Path, dims=BLOCK) -> Path:
+    f = luxel.examples.cracked_block(*dims, seed=0)[0]
+    np.savez(path, positions=f.positions, radii=f.radii)
+    return path
+
+
+def test_plt_with_pending_particles_is_phong_shadows_there():
+    scene = luxel.examples.cracked_block(8, 8, 5, seed=0)
+    n = len(scene[0])
+    rng = np.random.default_rng(1)
+    codes = rng.integers(0, 256, (n, 16 * 16), dtype=np.uint8)
+    pending = np.zeros(n, bool)
+    pending[: n // 2] = True
+    index = np.where(pending, -1, np.arange(n)).astype(np.int32)
+    partial = PLTSource(KIND_TABLE, n, 16, 0, "partial", index, tex=codes, factor=1 / 255,
+                        pending=pending)
+    whole = PLTSource(KIND_TABLE, n, 16, 0, "whole", np.arange(n, dtype=np.int32), tex=codes,
+                      factor=1 / 255)
+    r = Renderer(scene, 0)
+    cam = Camera.fit(scene[0], width=96, height=80)
+    img, hits = r.render(cam, "plt", plts=partial, return_hits=True)
+    ref_plt = r.render(cam, "plt", plts=whole)
+    ref_sh = r.render(cam, "phong-shadows")
+    fg = hits >= 0
+    pend = np.zeros(hits.shape, bool)
+    pend[fg] = pending[hits[fg]]
+    assert pend.any() and (fg & ~pend).any()
+    np.testing.assert_allclose(img[pend], ref_sh[pend], atol=1e-6)
+    np.testing.assert_allclose(img[fg & ~pend], ref_plt[fg & ~pend], atol=1e-6)
+    # Two-pass visibility gives the same picture as the fused kernels.
+    img2 = r.render(cam, "plt", plts=partial, visibility="raycast")
+    assert np.abs(img2 - img)[fg].mean() < 1e-3
+
+
+def _status(url: str) -> dict:
+    with urllib.request.urlopen(url + "api/status", timeout=30) as r:
+        return json.load(r)
+
+
+def _start(file: Path, *extra: str) -> tuple[subprocess.Popen, str]:
+    proc = subprocess.Popen([sys.executable, "-m", "luxel.cli", "view", str(file),
+                             "--no-browser", *extra], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    lines = []
+    while True:
+        line = proc.stdout.readline()
+        if not line:
+            raise AssertionError("luxel view exited:\n" + "".join(lines))
+        lines.append(line)
+        if " at http://" in line:
+            return proc, line.split(" at ", 1)[1].split()[0].split("?")[0]
+
+
+def test_view_file_bakes_beside_it_and_resumes_after_kill(tmp_path):
+    file = write_block(tmp_path / "block.npz")
+    proc, url = _start(file)
+    store = tmp_path / "block.zarr"
+    try:
+        t0 = time.time()
+        seen = []
+        while time.time() - t0 < 300:
+            st = _status(url)
+            f = st["bake"]["frames"][0]
+            seen.append((st["warmup"]["ready"], f["chunks_done"]))
+            if f["chunks_done"] >= 1 and not f["complete"]:
+                break
+            assert not f["complete"], "the bake finished before it could be interrupted"
+            time.sleep(0.2)
+        assert seen[0][0] is False or seen[0][1] == 0  # nothing baked before the warm-up
+        assert st["warmup"]["ready"] and st["warmup"]["error"] is None
+        done_before = f["chunks_done"]
+    finally:
+        proc.send_signal(signal.SIGKILL)  # the viewer dies; its child bake with it (prctl)
+        proc.wait(timeout=30)
+    time.sleep(1.0)
+    mid = luxel.store.open(store).plt_status(0)
+    assert done_before <= mid["chunks_done"] < mid["n_chunks"]
+    # Restart: the bake resumes from the store (no chunk is redone: done never goes down).
+    proc, url = _start(file)
+    try:
+        t0 = time.time()
+        while time.time() - t0 < 300:
+            f = _status(url)["bake"]["frames"][0]
+            assert f["chunks_done"] >= mid["chunks_done"]
+            if f["complete"]:
+                break
+            time.sleep(0.3)
+        assert f["complete"]
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+    got, params = luxel.store.open(store).plts(0, decode=False)
+    # The same bits as a one-shot bake with the same recipe.
+    from luxel.baking import bake_to_store
+
+    ref = luxel.store.create(tmp_path / "ref.zarr", luxel.io.read(file))
+    bake_to_store(ref, luxel.AmbientOcclusion(), progress=False)
+    want, _ = ref.plts(0, decode=False)
+    np.testing.assert_array_equal(got, want)
