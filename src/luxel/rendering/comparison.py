@@ -160,7 +160,11 @@ def diff(a: npt.ArrayLike, b: npt.ArrayLike, mask: object = None, *,
     -------
     DiffResult — RMSE, PSNR, SSIM, max error, the per-pixel error map and the mask
     """
-    from skimage.metrics import structural_similarity
+    try:
+        from skimage.metrics import structural_similarity
+    except ImportError:
+        raise RenderError("SSIM needs the optional package scikit-image; install it with: "
+                          "pip install 'luxel[diff]'") from None
 
     from .colors import linear_to_srgb
 

@@ -23,6 +23,7 @@ from typing import Generic, TypeVar
 
 import numpy as np
 
+from ..errors import RenderError
 from ..scene import Frame
 from .camera import Camera
 
@@ -136,7 +137,12 @@ class MovieWriter:
         if h % 2 or w % 2:
             f = np.pad(f, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
         if self._gen is None:
-            import imageio_ffmpeg
+            try:
+                import imageio_ffmpeg
+            except ImportError:
+                raise RenderError("writing a movie needs the optional package imageio-ffmpeg "
+                                  "(an ffmpeg inside the wheel); install it with: pip install "
+                                  "'luxel[movie]'") from None
 
             self._size = (f.shape[1], f.shape[0])
             self._gen = imageio_ffmpeg.write_frames(
