@@ -7,7 +7,8 @@ also creates the store, and the background bake starts after the warm-up as for 
 
 The page is Debian's Chromium, headless, as in tests/test_view_browser.py; its WebGL is
 llvmpipe (software), so ``auto`` picks server-side rendering: the first frame is the
-server's first CPU-rendered frame, drawn into the page. The time is from just before the
+server's first CPU-rendered frame, drawn into the page, or, while the server still compiles
+(a cold start), the page's own WebGL stand-in; both times are reported. The time is from just before the
 process is started to the page's ``window.luxel.firstFrame()`` (epoch ms, from the page's
 clock; same machine).
 
@@ -63,6 +64,9 @@ def one(file: Path, cache: Path, size: str, keep_store: bool, extra: list[str]) 
             page.wait_for_function("window.luxel && window.luxel.firstFrame() !== null",
                                    timeout=600_000, polling=50)
             t_first = page.evaluate("window.luxel.firstFrame()") / 1e3
+            page.wait_for_function("window.luxel.firstServerFrame() !== null",
+                                   timeout=600_000, polling=50)
+            t_server = page.evaluate("window.luxel.firstServerFrame()") / 1e3
             render = page.evaluate("window.luxel.state.render")
             ready = None
             while ready is None:
@@ -78,6 +82,7 @@ def one(file: Path, cache: Path, size: str, keep_store: bool, extra: list[str]) 
             proc.wait(timeout=20)
             ctx.close()
     return {"url_s": round(t_url - t0, 2), "first_frame_s": round(t_first - t0, 2),
+            "first_server_frame_s": round(t_server - t0, 2),
             "server_ready_s": ready, "render": render}
 
 

@@ -34,6 +34,7 @@ let gl = null, remote = null, glError = null;
 let warm = { ready: false }, bake = null;     // the server's /api/status (see pollStatus)
 let autoMode = false;                         // the lighting was not chosen: follow the bake
 let firstFrame = null;                        // epoch ms of the first frame shown (benchmarks)
+let firstServerFrame = null;                  // ... and of the first frame from the server
 let notice = '';   // a lasting message (why this back end), shown when no progress is
 const status = (msg, error = false) => { $('status').textContent = msg || notice; $('status').className = error ? 'error' : ''; };
 
@@ -144,10 +145,18 @@ function worldLight(cam) {
   return norm(add(add(scale(right, LIGHT[0]), scale(up, LIGHT[1])), scale(fwd, -LIGHT[2])));
 }
 
+// While the server compiles its kernels (a first start: a minute), a browser with any WebGL
+// draws the picture itself, even in software, so the canvas is never blank; the server's
+// frames replace it when they come. Not on a warm start (the server is ready in ~2 s, and a
+// software-GL frame of a large set would only delay it).
+const previewing = () => S.render === 'server' && !warm.ready && !!gl && warm.seconds > 2.5;
+
 function drawNow() {
   if (!current.geometry) return;
-  if (S.render === 'server') { requestRemote(); return; }
-  gl.draw({ camera: S.camera, mode: S.mode, color: current.color, background: BACKGROUND,
+  if (S.render === 'server' && !previewing()) { requestRemote(); return; }
+  if (S.render === 'server') { $('gl').hidden = false; $('remote').hidden = true; requestRemote(); }
+  const mode = S.render === 'server' && S.mode === 'plt' ? 'phong-shadows' : S.mode;
+  gl.draw({ camera: S.camera, mode, color: current.color, background: BACKGROUND,
     light: worldLight(S.camera), phong: PHONG, bounds: current.geometry.bounds,
     pendingShadows: baking(S.frame) });
   tick();
@@ -307,7 +316,7 @@ function showWait() {
 }
 
 // Poll the server's warm-up and bake; react to what changed.
-let polling = false;
+let polling = false, previewed = false;
 async function pollStatus() {
   if (polling) return;
   polling = true;
@@ -347,6 +356,7 @@ async function pollStatus() {
       }
     }
     if (!wasReady && warm.ready && S.render === 'server') requestDraw();
+    if (previewing() && !previewed) { previewed = true; requestDraw(); }
   } catch (e) { /* the server may be gone: the WebSocket says so */ }
   finally {
     polling = false;
@@ -424,7 +434,10 @@ function setRender(which) {
   if (which === 'server' && !remote) {
     const u = new URL('ws/render', ROOT); u.protocol = location.protocol === 'https:' ? 'wss:' : 'ws:';
     remote = new RemoteRenderer($('remote'), u.href);
-    remote.onframe = (h) => { tick(); $('backend').textContent = `server: render ${h.render_ms} ms, encode ${h.encode_ms} ms`; };
+    remote.onframe = (h) => {
+      if (firstServerFrame === null) firstServerFrame = performance.timeOrigin + performance.now();
+      if (S.render === 'server') { $('gl').hidden = true; $('remote').hidden = false; }
+      tick(); $('backend').textContent = `server: render ${h.render_ms} ms, encode ${h.encode_ms} ms`; };
     remote.onerror = (e) => status(e, true);
     remote.onclose = () => status('the server-side renderer disconnected (is luxel view still running?)', true);
   }
@@ -598,6 +611,7 @@ window.luxel = {
   ready: null,
   // Epoch ms of the first frame shown (null before); the server's last /api/status.
   firstFrame: () => firstFrame,
+  firstServerFrame: () => firstServerFrame,
   status: () => ({ warmup: warm, bake }),
   // Set state fields ({mode, rep, frame, colorBy, cmap, camera: {eye, target, up, fov}, render}),
   // load what they need and draw; resolves once drawn (server mode: once the frame arrived).
