@@ -54,6 +54,15 @@ def store_for(path: str | os.PathLike[str], store: str | os.PathLike[str] | None
     return prepare_store(p, out, read_options)
 
 
+def has_partial(store) -> bool:
+    """Whether a frame of ``store`` holds an unfinished bake (the page may show it)."""
+    for k in range(store.n_frames):
+        st = store.plt_status(k)
+        if st is not None and not st.get("complete"):
+            return True
+    return False
+
+
 def frames_to_bake(store) -> list[int]:
     """Frames of ``store`` (a Store) whose bake is missing or unfinished."""
     out = []
@@ -83,7 +92,6 @@ class LiveBake:
         self.store, self.model, self.nice, self.quiet = store, model, int(nice), quiet
         self.options = [str(o) for o in options]
         self._lock = threading.Lock()
-        self._wake = threading.Event()
         self._want: int | None = None
         self._proc: subprocess.Popen | None = None
         self._frame: int | None = None  # the frame the child bakes
@@ -105,12 +113,13 @@ class LiveBake:
         """Bake frame ``k`` next (the page moved to it); a child baking another frame is
         stopped (its finished chunks are kept) and restarted on ``k``."""
         with self._lock:
+            if self._want == int(k):  # asked with every frame the page renders: cheap
+                return
             self._want = int(k)
             proc, frame = self._proc, self._frame
         if proc is not None and frame is not None and frame != k and k in frames_to_bake_one(
                 self.store, k):
             self._signal(signal.SIGTERM)
-        self._wake.set()
 
     @contextlib.contextmanager
     def paused(self) -> Iterator[None]:
@@ -137,7 +146,6 @@ class LiveBake:
         """Stop the child (what it finished is in the store) and the background thread."""
         self._stopped = True
         self._signal(signal.SIGTERM)
-        self._wake.set()
         proc = self._proc
         if proc is not None:
             try:
@@ -185,7 +193,9 @@ class LiveBake:
                 with contextlib.suppress(Exception):  # Linux: die with the viewer
                     import ctypes
 
-                    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
+                    # SIGKILL, not SIGTERM: a child stopped (paused) when the viewer dies
+                    # would keep SIGTERM pending forever. The bake is safe against kill -9.
+                    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
 
             out = subprocess.DEVNULL if self.quiet else None
             with self._lock:

@@ -126,7 +126,7 @@ def make_app(source: Source, *, loopback_only: bool = True, warmup: "Warmup | No
     """The Starlette application serving ``source`` (a :class:`Source`).
 
     ``warmup``: the :class:`~luxel.view.warmup.Warmup` of the server-side renderer (made
-    here, not started, when None: call ``app.state.warmup.start()``); ``bake``: the
+    and started here when None; ``app.state.warmup``); ``bake``: the
     :class:`~luxel.view.live.LiveBake` whose progress ``/api/status`` reports.
     """
     from starlette.applications import Starlette
@@ -139,7 +139,7 @@ def make_app(source: Source, *, loopback_only: bool = True, warmup: "Warmup | No
     from .warmup import Warmup
 
     remote = warmup.remote if warmup is not None else RemoteRenderer(source)
-    warm = warmup if warmup is not None else Warmup(remote)
+    warm = warmup if warmup is not None else Warmup(remote).start()
 
     async def run(fn, *args):
         # Store reads and numpy work run off the event loop, so other tabs stay responsive.
@@ -325,13 +325,15 @@ class ViewServer:
         from .warmup import Warmup
 
         self.source = data if isinstance(data, Source) else Source(data)
-        self.warmup = Warmup(RemoteRenderer(self.source))
         self.bake: LiveBake | None = None
-        if bake is not None and self.source.store is not None:
-            from .live import LiveBake, frames_to_bake
+        partial = False  # may the page ask for a partial bake's textures?
+        if self.source.store is not None:
+            from .live import LiveBake, frames_to_bake, has_partial
 
-            if frames_to_bake(self.source.store):
+            if bake is not None and frames_to_bake(self.source.store):
                 self.bake = LiveBake(self.source.store, bake, bake_options)
+            partial = self.bake is not None or has_partial(self.source.store)
+        self.warmup = Warmup(RemoteRenderer(self.source), partial=partial)
         fam = socket.AF_INET6 if ":" in host else socket.AF_INET
         self._sock = socket.socket(fam, socket.SOCK_STREAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)

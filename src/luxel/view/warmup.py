@@ -34,8 +34,10 @@ class Warmup:
     ``total``, ``seconds`` (since the start), ``steps`` (name -> seconds), ``error``.
     """
 
-    def __init__(self, remote) -> None:
+    def __init__(self, remote, partial: bool = True) -> None:
         self.remote = remote
+        self.partial = partial
+        self._view: dict | None = None
         self.ready = threading.Event()
         self._t0 = time.perf_counter()
         self._step = "starting"
@@ -50,10 +52,12 @@ class Warmup:
             ("acceleration structure of frame 0", self._accel),
             ("Phong kernels", lambda: self._render("phong")),
             ("Phong + shadows kernels", lambda: self._render("phong-shadows")),
-            ("PLT kernels (8-bit textures, partial bake)", lambda: self._fake_plt(True)),
-            ("PLT kernels (8-bit textures)", lambda: self._fake_plt(False)),
         ]
-        if src.store is not None:
+        if src.store is not None:  # a Scene has no textures: the page offers no plt
+            if self.partial:
+                plan.append(("PLT kernels (8-bit textures, partial bake)",
+                             lambda: self._fake_plt(True)))
+            plan.append(("PLT kernels (8-bit textures)", lambda: self._fake_plt(False)))
             for rep in src.reps(0):
                 if rep != "raw":
                     plan.append((f"PLT kernels ({rep})", lambda rep=rep: self._render("plt", rep)))
@@ -88,11 +92,15 @@ class Warmup:
 
     # -- steps ------------------------------------------------------------------------------
     def _request(self, mode: str, rep: str = "raw") -> dict:
-        info = self.remote.source.info()
-        c, r = np.asarray(info["centre"]), float(info["radius"])
-        eye = c + r * 3.0 * np.array([-0.55, 0.7, 0.45])
-        return {"frame": 0, "mode": mode, "rep": rep, "eye": eye.tolist(), "target": c.tolist(),
-                "fov": 30, "width": EDGE, "height": EDGE, "format": "jpeg"}
+        if self._view is None:
+            f = self.remote.source.frame(0)
+            lo, hi = f.bounds()
+            c = 0.5 * (np.asarray(lo, np.float64) + np.asarray(hi, np.float64))
+            r = float(np.max(np.linalg.norm(f.positions - c, axis=1) + f.radii)) if len(f) else 1.0
+            eye = c + r * 3.0 * np.array([-0.55, 0.7, 0.45])
+            self._view = {"eye": eye.tolist(), "target": c.tolist()}
+        return {"frame": 0, "mode": mode, "rep": rep, **self._view, "fov": 30, "width": EDGE,
+                "height": EDGE, "format": "jpeg"}
 
     def _accel(self) -> None:
         r = self.remote.renderer(0)
