@@ -215,7 +215,9 @@ export class GLRenderer {
     const u8 = t.meta.format === 'u8';
     gl.texSubImage3D(gl.TEXTURE_2D_ARRAY, 0, 0, 0, index, t.lay.width, rows, 1, gl.RED,
       u8 ? gl.UNSIGNED_BYTE : gl.HALF_FLOAT, data);
-    t.loaded = Math.min(t.meta.tiles, (index + 1) * t.lay.tx * t.lay.ty);
+    // max: a bake in progress uploads layers out of order (the skipped ones hold only
+    // PENDING tiles, which never read the atlas).
+    t.loaded = Math.max(t.loaded, Math.min(t.meta.tiles, (index + 1) * t.lay.tx * t.lay.ty));
     // PCA needs the mean and every basis tile before any particle can be drawn with it.
     t.ready = t.meta.kind !== 'pca' || t.loaded >= t.meta.tiles;
   }

@@ -232,7 +232,10 @@ async function loadTextures(k, rep, gen) {
   if (gen !== generation) return;
   const lay = gl.beginTextures(meta, tile, coef && (meta.coef_format === 'u8' ? new Uint8Array(coef) : new Uint16Array(coef)));
   live = meta.partial ? { k, rep, base, lay, meta, done: doneChunks(tile, meta), busy: false } : null;
+  const per = lay.tx * lay.ty;
   for (let L = 0; L < lay.layers; L++) {
+    // A bake in progress: layers holding no finished chunk yet are fetched when they have one.
+    if (live && !tile.subarray(L * per, (L + 1) * per).some((t) => t !== PENDING)) continue;
     status(`textures ${rep}: layer ${L + 1} of ${lay.layers}`);
     const { buf, headers } = await getBytes(api(`${base}/layer/${L}?tx=${lay.tx}&ty=${lay.ty}`));
     if (gen !== generation) return;
