@@ -58,9 +58,12 @@ def run(args: argparse.Namespace) -> int:
                 bake="di", bake_options=("--samples", str(DEMO_SAMPLES), "--force"))
     try:
         _phong_images(out)  # while the viewer warms up and the bake runs
-        if srv.bake is not None:
-            srv.bake.wait()
-        _plt_images(path, out, args.quiet)
+        if srv.bake is None or srv.bake.wait():
+            _plt_images(path, out, args.quiet)
+        else:
+            errors = [f.get("error") for f in srv.bake.status()["frames"] if f.get("error")]
+            print(f"luxel demo: the bake did not finish ({'; '.join(errors) or 'stopped'}); "
+                  "no PLT images", flush=True)
         print("luxel demo: the viewer runs until Ctrl-C", flush=True)
         threading.Event().wait()
     except KeyboardInterrupt:
