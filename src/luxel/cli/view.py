@@ -54,9 +54,15 @@ def run(args: argparse.Namespace) -> int:
     elif args.store_path is not None:
         raise UsageError("--store is for a particle file; STORE is baked in place")
     elif bake is not None:
+        import os
+
         from ..store import open as open_store
 
-        data = open_store(data, mode="r+")
+        if os.access(data, os.W_OK):
+            data = open_store(data, mode="r+")
+        else:  # a store we may not write: shown as it is
+            print(f"luxel view: {data} is not writable: nothing is baked", flush=True)
+            bake = None
     query = "&".join(f"{k}={v}" for k, v in (("mode", args.mode), ("render", args.render))
                      if v is not None and not (k == "render" and v == "auto"))
     serve(data, host=args.host, port=args.port, open_browser=not args.no_browser, query=query,
