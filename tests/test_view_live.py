@@ -128,3 +128,28 @@ def test_view_file_bakes_beside_it_and_resumes_after_kill(tmp_path):
     bake_to_store(ref, luxel.AmbientOcclusion(), progress=False)
     want, _ = ref.plts(0, decode=False)
     np.testing.assert_array_equal(got, want)
+
+
+def test_the_frame_on_screen_is_baked_first(tmp_path):
+    from luxel.view import ViewServer
+    from luxel.view.live import store_for
+
+    f = luxel.examples.cracked_block(12, 12, 8, seed=0)[0]
+    pos = np.stack([f.positions, f.positions * 1.01])  # two frames, (T, N, 3)
+    file = tmp_path / "two.npz"
+    np.savez(file, positions=pos, radii=f.radii)
+    st = store_for(file)
+    assert st.n_frames == 2
+    with ViewServer(st, bake="ao") as srv:
+        with urllib.request.urlopen(srv.url + "api/status?frame=1", timeout=30):
+            pass  # the page moved to frame 1 (during the warm-up: before the bake starts)
+        t0 = time.time()
+        while time.time() - t0 < 300:
+            fr = _status(srv.url)["bake"]["frames"]
+            if fr[1]["complete"]:
+                break
+            time.sleep(0.2)
+        assert fr[1]["complete"] and not fr[0]["complete"], fr
+        while time.time() - t0 < 300 and not _status(srv.url)["bake"]["frames"][0]["complete"]:
+            time.sleep(0.2)  # and then the rest
+        assert _status(srv.url)["bake"]["frames"][0]["complete"]
