@@ -13,7 +13,8 @@ from __future__ import annotations
 from typing import Any
 
 from .data import Source, ViewError
-from .server import ViewServer, make_app, serve
+from .host import ViewServer, serve
+from .server import make_app
 
 __all__ = ["Source", "ViewError", "ViewServer", "make_app", "serve", "show"]
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlencode
 
-from .server import ViewServer
+from .host import ViewServer
 
 _SERVERS: dict[Any, ViewServer] = {}
 _LOCK = threading.Lock()
