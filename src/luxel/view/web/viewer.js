@@ -11,6 +11,7 @@
 // and the finished chunks' textures replace the Phong + shadows stand-in as they arrive.
 import { Camera, add, cross, len, norm, scale, sub } from './camera.js';
 import { GLRenderer } from './gl.js';
+import { PENDING, describeBake, doneChunks, newLayers, waitText } from './bake.js';
 import { RemoteRenderer } from './remote.js';
 
 const $ = (id) => document.getElementById(id);
@@ -21,7 +22,6 @@ const PHONG = [0.25, 0.75, 0.25, 40];         // luxel.render.Phong defaults
 const LIGHT = [-0.1, 0.5, 0.85];              // camera space: right, up, towards the viewer
 const BACKGROUND = [1, 1, 1];                 // linear white, as luxel.render
 const MODES = ['plt', 'phong', 'phong-shadows'];
-const PENDING = 0xFFFFFFFE;                  // tile of a particle a bake has not reached yet
 
 const params = new URLSearchParams(location.search);
 for (const [k, v] of new URLSearchParams(location.hash.slice(1))) params.set(k, v);
@@ -256,12 +256,6 @@ function baking(k) {
   return !!f && !f.complete;
 }
 
-function doneChunks(tile, meta) {
-  const cs = meta.partial.chunk_size, n = tile.length, done = new Uint8Array(meta.partial.n_chunks);
-  for (let c = 0; c < done.length; c++) done[c] = c * cs < n && tile[c * cs] !== PENDING ? 1 : 0;
-  return done;
-}
-
 // More chunks are done: fetch the atlas layers holding them, then the new tile index (so
 // no particle points at a tile that has not arrived), and draw.
 async function refreshLive(gen) {
@@ -273,15 +267,8 @@ async function refreshLive(gen) {
     if (!meta.partial) { if (gen === generation) await apply(); return; }   // finished: the final set
     const tile = new Uint32Array((await getBytes(api(`${L0.base}/tile`))).buf);
     if (gen !== generation || live !== L0) return;
-    const done = doneChunks(tile, meta), cs = meta.partial.chunk_size, per = L0.lay.tx * L0.lay.ty;
-    const layers = new Set();
-    for (let c = 0; c < done.length; c++) {
-      if (done[c] && !L0.done[c]) {
-        layers.add(Math.floor(c * cs / per));
-        layers.add(Math.floor(Math.min(tile.length - 1, (c + 1) * cs - 1) / per));
-      }
-    }
-    for (const L of [...layers].sort((a, b) => a - b)) {
+    const { done, layers } = newLayers(tile, meta, L0.done, L0.lay.tx * L0.lay.ty);
+    for (const L of layers) {
       const { buf, headers } = await getBytes(api(`${L0.base}/layer/${L}?tx=${L0.lay.tx}&ty=${L0.lay.ty}`));
       if (gen !== generation || live !== L0) return;
       const rows = Number(headers.get('X-Luxel-Shape').split(',')[0]);
@@ -294,28 +281,10 @@ async function refreshLive(gen) {
   } finally { L0.busy = false; }
 }
 
-function describeBake(b) {
-  if (!b) return '';
-  const f = b.frames[S.frame];
-  const what = b.model === 'di' ? 'diffuse interreflection' : 'ambient occlusion';
-  if (f.error) return `bake of frame ${S.frame + 1} failed: ${f.error}`;
-  if (f.complete) {
-    const left = b.frames.filter((x) => !x.complete).length;
-    return left ? `${what} baked; ${left} frame(s) to go` : `${what} baked`;
-  }
-  if (f.n_chunks === null) return b.baking === null && !warm.ready ? `${what}: starts after the warm-up` : `${what}: starting`;
-  const pct = Math.floor(100 * f.chunks_done / f.n_chunks);
-  const pre = f.prepass_chunks_done !== undefined && f.prepass_chunks_done < f.n_chunks
-    ? ` (pre-pass ${f.prepass_chunks_done}/${f.n_chunks})` : '';
-  return `baking ${what}: ${f.chunks_done} / ${f.n_chunks} chunks (${pct} %)${pre}`;
-}
-
 function showWait() {
   const el = $('wait');
-  if (warm.ready || S.render !== 'server') { el.hidden = true; return; }
-  el.hidden = false;
-  el.textContent = `The server is preparing its renderer: ${warm.step} (step ${warm.done + 1} of ${warm.total}, ${warm.seconds.toFixed(0)} s). ` +
-    'Kernels are compiled once per machine and luxel version, then loaded in about a second.';
+  el.hidden = warm.ready || S.render !== 'server';
+  if (!el.hidden) el.textContent = waitText(warm);
 }
 
 // Poll the server's warm-up and bake; react to what changed.
@@ -330,7 +299,7 @@ async function pollStatus() {
     const before = bake && bake.frames[S.frame];
     bake = st.bake;
     showWait();
-    $('bake').textContent = describeBake(bake);
+    $('bake').textContent = describeBake(bake, S.frame, warm.ready);
     if (!wasReady && warm.ready && warm.error) status(`server warm-up failed: ${warm.error}`, true);
     if (bake) {
       let infoChanged = false;
