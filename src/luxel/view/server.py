@@ -16,7 +16,11 @@ Routes
 ``GET /api/frame/<k>/tex/<rep>/tile``    (N,) uint32 atlas tile of each particle
 ``GET /api/frame/<k>/tex/<rep>/coef``    (N, K) PCA coefficients
 ``GET /api/frame/<k>/tex/<rep>/layer/<L>?tx=&ty=``  one atlas layer (``tx`` x ``ty`` tiles)
-``WS  /ws/render``                       server-side rendering (see remote.py)
+``GET /api/status[?frame=k]``            JSON: the kernel warm-up's progress (``warmup``) and
+                                         the background bake's (``bake``, or null); ``frame``
+                                         asks the bake to do frame k next
+``WS  /ws/render``                       server-side rendering (see remote.py); frames are
+                                         rendered once the warm-up is done
 =======================================  ===================================================
 
 Binary responses carry an ``ETag`` (from the store's bake and representation timestamps) and
@@ -34,9 +38,6 @@ import hashlib
 import json
 import mimetypes
 import re
-import socket
-import threading
-import webbrowser
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -48,6 +49,9 @@ from .remote import RemoteRenderer, pack
 
 if TYPE_CHECKING:
     from starlette.applications import Starlette
+
+    from .live import LiveBake
+    from .warmup import Warmup
     from starlette.requests import Request
     from starlette.responses import Response
 
@@ -114,8 +118,14 @@ def _query_int(request: "Request", key: str, lo: int, hi: int) -> int:
     return int(s)
 
 
-def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
-    """The Starlette application serving ``source`` (a :class:`Source`)."""
+def make_app(source: Source, *, loopback_only: bool = True, warmup: "Warmup | None" = None,
+             bake: "LiveBake | None" = None) -> "Starlette":
+    """The Starlette application serving ``source`` (a :class:`Source`).
+
+    ``warmup``: the :class:`~luxel.view.warmup.Warmup` of the server-side renderer (made
+    and started here when None; ``app.state.warmup``); ``bake``: the
+    :class:`~luxel.view.live.LiveBake` whose progress ``/api/status`` reports.
+    """
     from starlette.applications import Starlette
     from starlette.middleware import Middleware
     from starlette.middleware.trustedhost import TrustedHostMiddleware
@@ -123,7 +133,10 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
     from starlette.routing import Route, WebSocketRoute
     from starlette.websockets import WebSocket, WebSocketDisconnect
 
-    remote = RemoteRenderer(source)
+    from .warmup import Warmup
+
+    remote = warmup.remote if warmup is not None else RemoteRenderer(source)
+    warm = warmup if warmup is not None else Warmup(remote).start()
 
     async def run(fn, *args):
         # Store reads and numpy work run off the event loop, so other tabs stay responsive.
@@ -150,6 +163,13 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
         d = await run(source.info)
         d["colormaps"] = list(COLORMAPS)
         return JSONResponse(d, headers={"Cache-Control": "no-cache"})
+
+    async def status_(request: Request) -> Response:
+        f = request.query_params.get("frame")
+        if bake is not None and f is not None and f.isdigit() and int(f) < source.n_frames:
+            await run(bake.want, int(f))
+        d = {"warmup": warm.state(), "bake": None if bake is None else await run(bake.status)}
+        return JSONResponse(d, headers={"Cache-Control": "no-store"})
 
     async def colormap(request: Request) -> Response:
         name = _name(request, "name")
@@ -207,6 +227,13 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
         return binary_response(request, data, tag, headers={
             "X-Luxel-Shape": f"{img.shape[0]},{img.shape[1]}"})
 
+    def _render_yielding(req):
+        # The bake's child process is stopped while a frame renders: both use every core.
+        if bake is None:
+            return remote.render(req)
+        with bake.paused():
+            return remote.render(req)
+
     async def ws_render(ws: WebSocket) -> None:
         # Browsers let any page open a WebSocket to localhost (no CORS), so a loopback
         # server accepts only its own page's origin (or a client that sends none).
@@ -229,8 +256,12 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
                 req, latest[0] = latest[0], None
                 if req is None:
                     continue
+                if not warm.ready.is_set():  # the page shows the warm-up's progress meanwhile
+                    await asyncio.to_thread(warm.ready.wait)
+                if bake is not None and isinstance(req, dict) and isinstance(req.get("frame"), int):
+                    await run(bake.want, req["frame"])
                 try:
-                    header, data = await run(remote.render, req)
+                    header, data = await run(_render_yielding, req)
                 except Exception as exc:  # noqa: BLE001 - keep serving this connection
                     header, data = {"error": f"server error: {type(exc).__name__}"}, b""
                 try:
@@ -266,6 +297,7 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
         Route("/", index),
         Route("/web/{path:path}", web),
         Route("/api/info", info),
+        Route("/api/status", status_),
         Route("/api/colormap/{name}", colormap),
         Route("/api/frame/{k}/tex/{rep}/{what:path}", tex),
         Route("/api/frame/{k}/{name:path}", frame_array),
@@ -274,95 +306,7 @@ def make_app(source: Source, *, loopback_only: bool = True) -> "Starlette":
     middleware = []
     if loopback_only:
         middleware.append(Middleware(TrustedHostMiddleware, allowed_hosts=list(LOOPBACK)))
-    return Starlette(routes=routes, middleware=middleware,
-                     exception_handlers={ViewError: view_error, LuxelError: view_error})
-
-
-class ViewServer:
-    """A running viewer server in a background thread (``url``, ``stop()``, context manager)."""
-
-    def __init__(self, data: Any, host: str = "127.0.0.1", port: int = 0) -> None:
-        import uvicorn
-
-        self.source = data if isinstance(data, Source) else Source(data)
-        fam = socket.AF_INET6 if ":" in host else socket.AF_INET
-        self._sock = socket.socket(fam, socket.SOCK_STREAM)
-        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self._sock.bind((host, port))
-        self.host, self.port = host, self._sock.getsockname()[1]
-        loop = host in LOOPBACK
-        app = make_app(self.source, loopback_only=loop)
-        config = uvicorn.Config(app, log_level="warning", ws="websockets-sansio", lifespan="off",
-                                timeout_graceful_shutdown=1)
-        self._server = uvicorn.Server(config)
-        self._thread: threading.Thread | None = None
-
-    @property
-    def url(self) -> str:
-        """The viewer page's address."""
-        h = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
-        h = f"[{h}]" if ":" in h else h
-        return f"http://{h}:{self.port}/"
-
-    def start(self) -> "ViewServer":
-        """Serve in a daemon thread; returns once the server accepts connections."""
-        self._thread = threading.Thread(target=self._server.run,
-                                        kwargs={"sockets": [self._sock]}, daemon=True)
-        self._thread.start()
-        for _ in range(500):
-            if self._server.started:
-                break
-            if not self._thread.is_alive():
-                raise LuxelError(f"the viewer server on {self.url} failed to start")
-            threading.Event().wait(0.01)
-        return self
-
-    def run(self) -> None:
-        """Serve in this thread until interrupted (Ctrl-C)."""
-        self._server.run(sockets=[self._sock])
-
-    def stop(self) -> None:
-        """Stop serving and wait for the thread."""
-        self._server.should_exit = True
-        if self._thread is not None:
-            self._thread.join(timeout=5)
-        self._sock.close()
-
-    def __enter__(self) -> "ViewServer":
-        return self.start() if self._thread is None else self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
-
-
-def serve(store_path: Any, host: str = "127.0.0.1", port: int = 0, open_browser: bool = True,
-          block: bool = True, query: str = "") -> ViewServer:
-    """Serve the viewer for a store (path or Store) or a Scene on ``host:port``.
-
-    Parameters
-    ----------
-    store_path : path to a luxel store, a :class:`luxel.store.Store`, or a :class:`luxel.Scene`
-    host : address to bind (default loopback only; ``0.0.0.0`` exposes it to the network)
-    port : TCP port, 0 = any free port
-    open_browser : open the page in the default browser
-    block : serve until Ctrl-C (True) or return the running :class:`ViewServer` at once
-    query : appended to the page's address (e.g. ``"mode=phong"``)
-
-    Returns
-    -------
-    the :class:`ViewServer` (stopped when ``block``; running otherwise)
-    """
-    srv = ViewServer(store_path, host, port)
-    url = srv.url + (f"?{query}" if query else "")
-    print(f"luxel view: {srv.source.name} at {url} (Ctrl-C to stop)", flush=True)
-    if open_browser:
-        threading.Timer(0.5, lambda: webbrowser.open(url)).start()
-    if not block:
-        return srv.start()
-    try:
-        srv.run()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        srv._sock.close()
-    return srv
+    app = Starlette(routes=routes, middleware=middleware,
+                    exception_handlers={ViewError: view_error, LuxelError: view_error})
+    app.state.warmup = warm
+    return app

@@ -202,6 +202,11 @@ export class GLRenderer {
     return lay;
   }
 
+  // A new tile index (N,) Uint32Array for the current set: a bake in progress finished chunks.
+  updateTiles(tile) {
+    this.instanced(LOC.tile, this.buf.tile, tile, 1, this.gl.UNSIGNED_INT, true);
+  }
+
   // Layer `index` of the atlas: rows x width texels (Uint8Array or Uint16Array of halfs).
   uploadLayer(index, data, rows) {
     const gl = this.gl, t = this.tex;
@@ -210,7 +215,9 @@ export class GLRenderer {
     const u8 = t.meta.format === 'u8';
     gl.texSubImage3D(gl.TEXTURE_2D_ARRAY, 0, 0, 0, index, t.lay.width, rows, 1, gl.RED,
       u8 ? gl.UNSIGNED_BYTE : gl.HALF_FLOAT, data);
-    t.loaded = Math.min(t.meta.tiles, (index + 1) * t.lay.tx * t.lay.ty);
+    // max: a bake in progress uploads layers out of order (the skipped ones hold only
+    // PENDING tiles, which never read the atlas).
+    t.loaded = Math.max(t.loaded, Math.min(t.meta.tiles, (index + 1) * t.lay.tx * t.lay.ty));
     // PCA needs the mean and every basis tile before any particle can be drawn with it.
     t.ready = t.meta.kind !== 'pca' || t.loaded >= t.meta.tiles;
   }
@@ -233,7 +240,8 @@ export class GLRenderer {
     const d = len(sub(s.camera.eye, centre));
     const near = Math.max(d - radius * 1.01, d * 1e-4, 1e-6), far = d + radius * 1.01;
     const m = s.camera.matrices(W / H, near, far);
-    const shadows = s.mode === 'phong-shadows';
+    // plt with a bake in progress: particles not baked yet are lit with Phong + shadows.
+    const shadows = s.mode === 'phong-shadows' || (s.mode === 'plt' && !!s.pendingShadows);
     let lightVP = null;
     gl.bindVertexArray(this.vao);
     // Fixed texture units (0 atlas, 1 palette, 2 colormap, 3 shadow map), bound before any
@@ -294,6 +302,7 @@ export class GLRenderer {
     const t = this.tex;
     gl.uniform1i(u.u_atlas, 0);
     gl.uniform1i(u.u_texReady, t && t.ready && t.loaded > 0 ? 1 : 0);
+    gl.uniform1i(u.u_pendingShadows, s.pendingShadows ? 1 : 0);
     if (t) {
       const mt = t.meta;
       gl.uniform2ui(u.u_tiles, t.lay.tx, t.lay.ty);

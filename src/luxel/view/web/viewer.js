@@ -5,8 +5,13 @@
 // as a stand-in), then its textures, one atlas layer at a time. The state (camera, lighting,
 // representation, frame, colours, back end) lives in the URL's hash, so a view can be shared.
 // window.luxel exposes the viewer to tests and benchmarks (see docs/view.md).
+//
+// While the server warms up (compiles or loads its kernels) and while a bake runs in the
+// background (`luxel view FILE`), /api/status is polled: the page says what it waits for,
+// and the finished chunks' textures replace the Phong + shadows stand-in as they arrive.
 import { Camera, add, cross, len, norm, scale, sub } from './camera.js';
 import { GLRenderer } from './gl.js';
+import { PENDING, describeBake, doneChunks, newLayers, waitText } from './bake.js';
 import { RemoteRenderer } from './remote.js';
 
 const $ = (id) => document.getElementById(id);
@@ -26,6 +31,10 @@ const S = {                                   // the viewer's state
   render: 'client', camera: null, playing: false, size: null,
 };
 let gl = null, remote = null, glError = null;
+let warm = { ready: false }, bake = null;     // the server's /api/status (see pollStatus)
+let autoMode = false;                         // the lighting was not chosen: follow the bake
+let firstFrame = null;                        // epoch ms of the first frame shown (benchmarks)
+let firstServerFrame = null;                  // ... and of the first frame from the server
 let notice = '';   // a lasting message (why this back end), shown when no progress is
 const status = (msg, error = false) => { $('status').textContent = msg || notice; $('status').className = error ? 'error' : ''; };
 
@@ -136,16 +145,26 @@ function worldLight(cam) {
   return norm(add(add(scale(right, LIGHT[0]), scale(up, LIGHT[1])), scale(fwd, -LIGHT[2])));
 }
 
+// While the server compiles its kernels (a first start: a minute), a browser with any WebGL
+// draws the picture itself, even in software, so the canvas is never blank; the server's
+// frames replace it when they come. Not on a warm start (the server is ready in ~2 s, and a
+// software-GL frame of a large set would only delay it).
+const previewing = () => S.render === 'server' && !warm.ready && !!gl && warm.seconds > 2.5;
+
 function drawNow() {
   if (!current.geometry) return;
-  if (S.render === 'server') { requestRemote(); return; }
-  gl.draw({ camera: S.camera, mode: S.mode, color: current.color, background: BACKGROUND,
-    light: worldLight(S.camera), phong: PHONG, bounds: current.geometry.bounds });
+  if (S.render === 'server' && !previewing()) { requestRemote(); return; }
+  if (S.render === 'server') { $('gl').hidden = false; $('remote').hidden = true; requestRemote(); }
+  const mode = S.render === 'server' && S.mode === 'plt' ? 'phong-shadows' : S.mode;
+  gl.draw({ camera: S.camera, mode, color: current.color, background: BACKGROUND,
+    light: worldLight(S.camera), phong: PHONG, bounds: current.geometry.bounds,
+    pendingShadows: baking(S.frame) });
   tick();
 }
 
 function tick() {
   drawn++;
+  if (firstFrame === null) firstFrame = performance.timeOrigin + performance.now();
   const t = performance.now();
   fpsTimes.push(t);
   while (fpsTimes.length && fpsTimes[0] < t - 1000) fpsTimes.shift();
@@ -172,7 +191,9 @@ function remoteView() {
   const c = S.camera, spec = colorSpec();
   const canvas = $('gl');
   const f = Math.min(1, REMOTE_EDGE / Math.max(canvas.width, canvas.height));
-  return { frame: S.frame, mode: S.mode, rep: S.rep, eye: c.eye, target: c.target, up: c.up,
+  // plt on a frame the bake has not started: all of it is the Phong + shadows stand-in.
+  const mode = S.mode === 'plt' && !S.info.frames[S.frame].reps.includes(S.rep) ? 'phong-shadows' : S.mode;
+  return { frame: S.frame, mode, rep: S.rep, eye: c.eye, target: c.target, up: c.up,
     fov: c.fov, width: Math.max(16, Math.round(canvas.width * f)),
     height: Math.max(16, Math.round(canvas.height * f)),
     color_by: spec.by, cmap: S.cmap, format: params.get('format') || 'jpeg' };
@@ -201,6 +222,7 @@ async function loadColors(k) {
 async function loadTextures(k, rep, gen) {
   if (!gl || S.render !== 'client') return;
   gl.clearTextures();
+  live = null;
   if (S.mode !== 'plt' || !S.info.frames[k].reps.includes(rep)) return;
   const base = `frame/${k}/tex/${encodeURIComponent(rep)}`;
   const meta = await getJSON(api(`${base}/meta`));
@@ -209,7 +231,11 @@ async function loadTextures(k, rep, gen) {
     meta.kind === 'pca' ? getBytes(api(`${base}/coef`)).then((r) => r.buf) : null]);
   if (gen !== generation) return;
   const lay = gl.beginTextures(meta, tile, coef && (meta.coef_format === 'u8' ? new Uint8Array(coef) : new Uint16Array(coef)));
+  live = meta.partial ? { k, rep, base, lay, meta, done: doneChunks(tile, meta), busy: false } : null;
+  const per = lay.tx * lay.ty;
   for (let L = 0; L < lay.layers; L++) {
+    // A bake in progress: layers holding no finished chunk yet are fetched when they have one.
+    if (live && !tile.subarray(L * per, (L + 1) * per).some((t) => t !== PENDING)) continue;
     status(`textures ${rep}: layer ${L + 1} of ${lay.layers}`);
     const { buf, headers } = await getBytes(api(`${base}/layer/${L}?tx=${lay.tx}&ty=${lay.ty}`));
     if (gen !== generation) return;
@@ -220,6 +246,95 @@ async function loadTextures(k, rep, gen) {
     if (((L + 1) & L) === 0 || L === lay.layers - 1) requestDraw();
   }
   status('');
+}
+
+// ---- a bake in progress ------------------------------------------------------------------
+let live = null;   // the partial texture set on the GPU: {k, rep, base, lay, meta, done}
+
+function baking(k) {
+  const f = bake && bake.frames[k];
+  return !!f && !f.complete;
+}
+
+// More chunks are done: fetch the atlas layers holding them, then the new tile index (so
+// no particle points at a tile that has not arrived), and draw.
+async function refreshLive(gen) {
+  const L0 = live;
+  if (!L0 || L0.busy || S.render !== 'client' || !gl) return;
+  L0.busy = true;
+  try {
+    const meta = await getJSON(api(`${L0.base}/meta`));
+    if (!meta.partial) { if (gen === generation) await apply(); return; }   // finished: the final set
+    const tile = new Uint32Array((await getBytes(api(`${L0.base}/tile`))).buf);
+    if (gen !== generation || live !== L0) return;
+    const { done, layers } = newLayers(tile, meta, L0.done, L0.lay.tx * L0.lay.ty);
+    for (const L of layers) {
+      const { buf, headers } = await getBytes(api(`${L0.base}/layer/${L}?tx=${L0.lay.tx}&ty=${L0.lay.ty}`));
+      if (gen !== generation || live !== L0) return;
+      const rows = Number(headers.get('X-Luxel-Shape').split(',')[0]);
+      gl.uploadLayer(L, meta.format === 'u8' ? new Uint8Array(buf) : new Uint16Array(buf), rows);
+    }
+    gl.updateTiles(tile);
+    L0.done = done;
+    L0.meta = meta;
+    requestDraw();
+  } finally { L0.busy = false; }
+}
+
+function showWait() {
+  const el = $('wait');
+  el.hidden = warm.ready || S.render !== 'server';
+  if (!el.hidden) el.textContent = waitText(warm);
+}
+
+// Poll the server's warm-up and bake; react to what changed.
+let polling = false, previewed = false;
+async function pollStatus() {
+  if (polling) return;
+  polling = true;
+  try {
+    const st = await getJSON(api(`status?frame=${S.frame}`));
+    const wasReady = warm.ready;
+    warm = st.warmup;
+    const before = bake && bake.frames[S.frame];
+    bake = st.bake;
+    showWait();
+    $('bake').textContent = describeBake(bake, S.frame, warm.ready);
+    if (!wasReady && warm.ready && warm.error) status(`server warm-up failed: ${warm.error}`, true);
+    if (bake) {
+      let infoChanged = false;
+      bake.frames.forEach((f, k) => {
+        const reps = S.info.frames[k].reps;
+        if (f.n_chunks !== null && !reps.length) { S.info.frames[k].reps = ['raw']; infoChanged = true; }
+      });
+      const f = bake.frames[S.frame];
+      if (before && f.complete && !before.complete) {
+        S.info = await getJSON(api('info'));   // the final representations
+        infoChanged = true;
+      }
+      if (infoChanged) {
+        const mode = S.mode, rep = S.rep;
+        fillMenus(); S.mode = mode; $('mode').value = mode; $('rep').value = rep;
+        $('colorBy').value = S.colorBy; $('cmap').value = S.cmap;
+        $('mode').options[0].disabled = !S.info.frames[S.frame].reps.length;
+        if (autoMode && S.info.frames[S.frame].reps.length && S.mode !== 'plt') { S.mode = 'plt'; $('mode').value = 'plt'; }
+        if (S.mode === 'plt') { apply(); return; }
+      }
+      const changed = !before || before.chunks_done !== f.chunks_done || before.complete !== f.complete;
+      if (changed && S.mode === 'plt') {
+        if (S.render === 'server') requestDraw();
+        else if (live && live.k === S.frame) refreshLive(generation);
+        else if (!live && f.n_chunks !== null && S.info.frames[S.frame].reps.includes(S.rep)) apply();
+      }
+    }
+    if (!wasReady && warm.ready && S.render === 'server') requestDraw();
+    if (previewing() && !previewed) { previewed = true; requestDraw(); }
+  } catch (e) { /* the server may be gone: the WebSocket says so */ }
+  finally {
+    polling = false;
+    const busy = !warm.ready || (bake && bake.running);
+    setTimeout(pollStatus, busy ? 700 : 5000);
+  }
 }
 
 // Apply S: fetch what the current frame/colours/textures need, then draw. Resolves when
@@ -291,7 +406,10 @@ function setRender(which) {
   if (which === 'server' && !remote) {
     const u = new URL('ws/render', ROOT); u.protocol = location.protocol === 'https:' ? 'wss:' : 'ws:';
     remote = new RemoteRenderer($('remote'), u.href);
-    remote.onframe = (h) => { tick(); $('backend').textContent = `server: render ${h.render_ms} ms, encode ${h.encode_ms} ms`; };
+    remote.onframe = (h) => {
+      if (firstServerFrame === null) firstServerFrame = performance.timeOrigin + performance.now();
+      if (S.render === 'server') { $('gl').hidden = true; $('remote').hidden = false; }
+      tick(); $('backend').textContent = `server: render ${h.render_ms} ms, encode ${h.encode_ms} ms`; };
     remote.onerror = (e) => status(e, true);
     remote.onclose = () => status('the server-side renderer disconnected (is luxel view still running?)', true);
   }
@@ -345,7 +463,7 @@ function bindControls() {
     requestDraw();
   }, { passive: false });
   $('reset').onclick = () => { S.camera = fitCamera(); requestDraw(); };
-  $('mode').onchange = (e) => { S.mode = e.target.value; apply(); };
+  $('mode').onchange = (e) => { S.mode = e.target.value; autoMode = false; apply(); };
   $('rep').onchange = (e) => { S.rep = e.target.value; apply(); };
   $('colorBy').onchange = (e) => { S.colorBy = e.target.value; apply({ textures: false }); };
   $('cmap').onchange = (e) => { S.cmap = e.target.value; apply({ textures: false }); };
@@ -360,7 +478,7 @@ function bindControls() {
     const k = e.key;
     const orbit = (x, y) => { S.camera.orbit(x, y); requestDraw(); };
     if (k === 'r' || k === 'R') { S.camera = fitCamera(); requestDraw(); }
-    else if (k >= '1' && k <= '3') { S.mode = MODES[Number(k) - 1]; $('mode').value = S.mode; apply(); }
+    else if (k >= '1' && k <= '3') { S.mode = MODES[Number(k) - 1]; autoMode = false; $('mode').value = S.mode; apply(); }
     else if (k === 't' || k === 'T') { const reps = S.info.frames[S.frame].reps; if (reps.length) { S.rep = cycle(reps, S.rep); $('rep').value = S.rep; apply(); } }
     else if (k === 'c' || k === 'C') { S.colorBy = cycle([...$('colorBy').options].map((o) => o.value), S.colorBy); $('colorBy').value = S.colorBy; apply({ textures: false }); }
     else if (k === ' ') { e.preventDefault(); togglePlay(); }
@@ -429,7 +547,8 @@ async function main() {
   S.info = await getJSON(api('info'));
   fillMenus();
   const reps = S.info.frames[0].reps;
-  S.mode = MODES.includes(params.get('mode')) ? params.get('mode') : (reps.length ? 'plt' : 'phong-shadows');
+  autoMode = !MODES.includes(params.get('mode'));
+  S.mode = !autoMode ? params.get('mode') : (reps.length ? 'plt' : 'phong-shadows');
   if (S.mode === 'plt' && !reps.length) S.mode = 'phong-shadows';
   S.rep = reps.includes(params.get('rep')) ? params.get('rep') : (reps[0] || 'raw');
   S.frame = Math.min(Math.max(0, Number(params.get('frame')) || 0), S.info.n_frames - 1);
@@ -449,6 +568,7 @@ async function main() {
   resize();
   S.camera = Camera.fromParams(params) || fitCamera();
   bindControls();
+  await pollStatus();   // what the server waits for (warm-up) and bakes, before the first draw
   setRender(which);
   if (want === 'auto' && which === 'server' && gl) {
     notice = `software WebGL (${gl.rendererName.slice(0, 40)}): frames are rendered on the server (G switches)`;
@@ -461,11 +581,16 @@ async function main() {
 window.luxel = {
   state: S,
   ready: null,
+  // Epoch ms of the first frame shown (null before); the server's last /api/status.
+  firstFrame: () => firstFrame,
+  firstServerFrame: () => firstServerFrame,
+  status: () => ({ warmup: warm, bake }),
   // Set state fields ({mode, rep, frame, colorBy, cmap, camera: {eye, target, up, fov}, render}),
   // load what they need and draw; resolves once drawn (server mode: once the frame arrived).
   async set(p = {}) {
     if (p.camera) S.camera = new Camera(p.camera.eye, p.camera.target, p.camera.up || [0, 0, 1], p.camera.fov || 30);
     for (const k of ['mode', 'rep', 'frame', 'colorBy', 'cmap']) if (p[k] !== undefined) S[k] = p[k];
+    if (p.mode !== undefined) autoMode = false;
     for (const [k, id] of [['mode', 'mode'], ['rep', 'rep'], ['colorBy', 'colorBy'], ['cmap', 'cmap']]) $(id).value = S[k];
     if (p.render) setRender(p.render);
     if (S.render === 'server') {
