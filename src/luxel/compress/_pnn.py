@@ -85,11 +85,16 @@ def _init_parallel(X, n, ids, nn, cost):
 
 
 @njit
-def _merge_loop(X, n, nn, cost, kmin, max_sse):
+def _merge_loop(X, n, nn, cost, kmin, max_sse, lazy=True):
     """Merge down to ``kmin`` clusters or until the next merge would push the total
     squared error above ``max_sse``. X (N, d) float64 and n (N,) float64 are updated in
     place (centroids and sizes per slot). Returns (merges (S, 2) int64 [kept, removed],
     costs (S,) float64) in merge order.
+
+    ``lazy``: a cluster j whose neighbour was merged is not searched again at once; its
+    old cost stays as a lower bound (Ward is reducible: every cost of j is still >= it)
+    and it is searched only when that bound is the least of all costs. The merges are
+    the same as the eager update's (ties aside); far fewer searches on noisy inputs.
     """
     N = X.shape[0]
     d = X.shape[1]
@@ -99,17 +104,25 @@ def _merge_loop(X, n, nn, cost, kmin, max_sse):
     S = max(N - kmin, 0)
     merges = np.empty((S, 2), dtype=np.int64)
     mcost = np.empty(S, dtype=np.float64)
+    stale = np.zeros(N, dtype=np.bool_)
     sse = 0.0
     step = 0
     while m > kmin:
         a = -1
         best = np.inf
-        for t in range(m):
-            i = ids[t]
-            c = cost[i]
-            if c < best or (c == best and i < a):
-                best = c
-                a = i
+        while True:
+            a = -1
+            best = np.inf
+            for t in range(m):
+                i = ids[t]
+                c = cost[i]
+                if c < best or (c == best and i < a):
+                    best = c
+                    a = i
+            if a < 0 or not stale[a]:
+                break
+            cost[a], nn[a] = _search(X, n, ids, m, a)
+            stale[a] = False
         if a < 0 or sse + best > max_sse:
             break
         b = nn[a]
@@ -131,15 +144,22 @@ def _merge_loop(X, n, nn, cost, kmin, max_sse):
         mcost[step] = best
         sse += best
         step += 1
+        stale[b] = False
         for t in range(m):
             j = ids[t]
-            if j == a or nn[j] == a or nn[j] == b:
+            if j == a:
                 cost[j], nn[j] = _search(X, n, ids, m, j)
+                stale[j] = False
+            elif nn[j] == a or nn[j] == b:
+                if lazy:
+                    stale[j] = True
+                else:
+                    cost[j], nn[j] = _search(X, n, ids, m, j)
     return merges[:step], mcost[:step]
 
 
 def pnn(X: np.ndarray, n: np.ndarray, kmin: int, max_sse: float = np.inf,
-        parallel: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        parallel: bool = True, lazy: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Exact Ward PNN of weighted points ``X`` (N, d) float64 with weights ``n`` (N,).
 
     ``X`` and ``n`` are consumed (overwritten with slot centroids and sizes).
@@ -150,7 +170,7 @@ def pnn(X: np.ndarray, n: np.ndarray, kmin: int, max_sse: float = np.inf,
     nn = np.full(N, -1, dtype=np.int64)
     cost = np.full(N, np.inf)
     (_init_parallel if parallel else _init_serial)(X, n, ids, nn, cost)
-    return _merge_loop(X, n, nn, cost, int(kmin), float(max_sse))
+    return _merge_loop(X, n, nn, cost, int(kmin), float(max_sse), bool(lazy))
 
 
 @njit
