@@ -3,6 +3,15 @@ the full set), PCA; prints a Markdown table and writes docs/compress_rd.png.
 
     python bench/bench_compress.py [--n 500000] [--textures PATH.npy] [--subset 20000]
     python bench/bench_compress.py --store OUT.zarr [--frame 0]
+    python bench/bench_compress.py --suite [NAMES] [--n 20000] [--subset 20000]
+    python bench/bench_compress.py --scale 100000,200000 --input dense-di-low
+
+--suite: every target of issue 19 per input of luxel.compress.suite (real bakes of seeded
+scenes, cached under bench/.cache/suite): exact PNN 4:1 time (<= 120 s at 20k), fast /
+exact MSE at each ratio (<= 1.05; exact codebooks of all ratios from one PNN run,
+quantization.exact_ladder), fast VQ 4:1 time, PCA 8 time. --scale: fast VQ 4:1 and PCA 8
+of N all-distinct textures drawn from one input with N(0, 0.01) noise (suite.enlarge),
+each size in a fresh process (its peak RSS).
 
 Textures are luxel.compress.synthetic unless --textures gives an (N, res, res) float
 array of T values, or --store a luxel store with baked PLTs (Store.plts(frame): the T
@@ -13,6 +22,7 @@ values as stored, after their uint8/float16 encoding). VQ codebooks are stored a
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -20,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import best_of, machine, table  # noqa: E402
+from _common import best_of, commit, machine, table  # noqa: E402
 
 from luxel.compress import cull, pca, synthetic, vq  # noqa: E402
 from luxel.config import get_threads  # noqa: E402
@@ -31,18 +41,103 @@ def row(name, m, extra=""):
             f"{m.max_abs_error:.3f}", f"{m.encode_s:.2f}", f"{m.decode_s:.3f}", extra]
 
 
+SUITE_DEFAULT = ("dense-ao-default", "dense-di-low", "gaps-ao-low", "gas-di-low",
+                 "twosize-di-low", "clusters-ao-default", "gaps-sun-low", "gas-sun-default",
+                 "dense-di-default", "clusters-di-low", "twosize-sun-default")
+
+
+def suite_bench(names, n, subset, ratios) -> None:
+    from luxel.compress import suite
+    from luxel.compress.quantization import exact_ladder
+
+    print(f"# bench_compress --suite: {machine()}; {get_threads()} threads; commit "
+          f"{commit()}; {time.strftime('%Y-%m-%d %H:%M')}; load {os.getloadavg()[0]:.1f}\n",
+          flush=True)
+    rows = []
+    hdr = (["input", "N", "black", "distinct", "exact 4:1 s", "exact ladder s"]
+           + [f"fast/exact {r:g}:1" for r in ratios] + ["fast 4:1 s", "PCA 8 s", "load"])
+    for name in names:
+        t0 = time.perf_counter()
+        t = suite.cached(name, n)
+        bake_s = time.perf_counter() - t0
+        sub = t[np.random.default_rng(1).permutation(len(t))[:min(subset, len(t))]]
+        f = sub.reshape(len(sub), -1)
+        black = (f == 0).all(1).mean()
+        distinct = len(np.unique(f, axis=0))
+        ok = [r for r in ratios if round(len(sub) / r) <= distinct]
+        e4 = vq(sub, ratio=4) if 4 in ok else None
+        lad = exact_ladder(sub, ok) if ok else []
+        q, f4 = {}, None
+        for r, e in zip(ok, lad):
+            fv = vq(sub, ratio=r, method="fast")
+            q[r] = fv.metrics.mse / e.metrics.mse if e.metrics.mse > 0 else 1.0
+            if r == 4:
+                f4 = fv.metrics.encode_s
+        p = pca(sub, k=8)
+        rows.append([name, len(sub), f"{black:.0%}", f"{distinct / len(sub):.0%}",
+                     f"{e4.metrics.encode_s:.1f}" if e4 else "-",
+                     f"{lad[0].metrics.encode_s:.1f}" if lad else "-"]
+                    + [f"{q[r]:.4f}" if r in q else "n/a" for r in ratios]
+                    + [f"{f4:.2f}" if f4 is not None else "-", f"{p.metrics.encode_s:.3f}",
+                       f"{os.getloadavg()[0]:.1f}"])
+        print(f"  {name}: baked/read {bake_s:.1f} s; " + " | ".join(map(str, rows[-1])),
+              flush=True)
+    print()
+    print(table(hdr, rows))
+
+
+def scale_one(name, n, base_n) -> None:
+    import resource
+
+    from luxel.compress import suite
+
+    t = suite.enlarge(suite.cached(name, base_n), n, seed=2)
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    t0 = time.perf_counter()
+    f = vq(t, ratio=4, method="fast", codebook="uint8")
+    vq_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    pca(t, k=8)
+    pca_s = time.perf_counter() - t0
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"SCALE {name} {n} vq_fast_4 {vq_s:.1f} s psnr {f.metrics.psnr:.2f} pca8 "
+          f"{pca_s:.2f} s input {t.nbytes / 2**20:.0f} MiB peak_rss {rss:.0f} MiB "
+          f"(before {rss0:.0f}) load {os.getloadavg()[0]:.1f}", flush=True)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--suite", nargs="*", default=None, help="suite inputs (none: default list)")
+    ap.add_argument("--scale", default=None, help="sizes, e.g. 100000,200000,500000,1000000")
+    ap.add_argument("--input", default="dense-di-low", help="suite input --scale draws from")
+    ap.add_argument("--scale-one", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--n", type=int, default=500_000, help="synthetic textures")
     ap.add_argument("--textures", type=Path, help="(N, res, res) .npy of T values")
     ap.add_argument("--store", type=Path, help="a luxel store with baked PLTs (read only)")
     ap.add_argument("--frame", type=int, default=0, help="frame of --store (default 0)")
     ap.add_argument("--subset", type=int, default=20_000, help="textures for exact PNN")
-    ap.add_argument("--ratios", default="2,4,16,64")
+    ap.add_argument("--ratios", default=None,
+                    help="default 2,4,16,64 (2,4,8,16,32,64 with --suite)")
     ap.add_argument("--plot", type=Path, default=None,
                     help="PNG of the curve (default docs/compress_rd.png for synthetic "
                          "textures, docs/compress_rd_baked.png otherwise)")
     a = ap.parse_args(argv)
+    if a.suite is not None:
+        n = a.n if a.n != 500_000 else 20_000
+        suite_bench(a.suite or SUITE_DEFAULT, n, a.subset,
+                    [float(r) for r in (a.ratios or "2,4,8,16,32,64").split(",")])
+        return
+    if a.scale_one is not None:
+        scale_one(a.input, a.scale_one, 20_000)
+        return
+    if a.scale is not None:
+        import subprocess
+        print(f"# bench_compress --scale: {machine()}; commit {commit()}; "
+              f"{time.strftime('%Y-%m-%d %H:%M')}", flush=True)
+        for n in [int(v) for v in a.scale.split(",")]:
+            subprocess.run([sys.executable, __file__, "--scale-one", str(n), "--input",
+                            a.input], check=True)
+        return
     if a.textures and a.store:
         ap.error("give --textures or --store, not both")
     if a.store:
@@ -70,7 +165,7 @@ def main(argv=None) -> None:
                       else "docs/compress_rd_baked.png")
     N, res = len(t), t.shape[-1]
     sub = t[np.random.default_rng(1).permutation(N)[:min(a.subset, N)]]
-    ratios = [float(r) for r in a.ratios.split(",")]
+    ratios = [float(r) for r in (a.ratios or "2,4,16,64").split(",")]
     print(f"# bench_compress: {N} textures {res}x{res} ({src}); {machine()}; "
           f"{get_threads()} threads\n")
 

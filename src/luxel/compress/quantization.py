@@ -190,6 +190,15 @@ def vq(textures: np.ndarray, size: int | None = None, ratio: float | None = None
     else:
         lab = cells_vq(X, w.copy(), Kn, max_sse, int(cell))
     del X
+    rep = _build(x, u, w, lab, inv, nz, has_zero, codebook, method)
+    enc = time.perf_counter() - t0
+    object.__setattr__(rep, "metrics", measure(rep, x, enc))
+    return rep
+
+
+def _build(x, u, w, lab, inv, nz, has_zero, codebook, method) -> VQ:
+    """The VQ of labels ``lab`` (U,) of the distinct textures ``u`` (weights w)."""
+    N, D = len(x), u.shape[1]
     k_found = int(lab.max()) + 1
     cb = weighted_means(u, w, lab, k_found)[0].astype(np.float32)
     K_all = k_found + int(has_zero)
@@ -203,8 +212,43 @@ def vq(textures: np.ndarray, size: int | None = None, ratio: float | None = None
     index = np.zeros(N, dtype=dtype)
     index[nz] = (lab[inv.ravel()] + int(has_zero)).astype(dtype)
     res = x.shape[-1]
-    rep = VQ(codebook=book.reshape(K_all, res, res), index=index, zero_code=has_zero,
-             method=method, scale=scale)
+    return VQ(codebook=book.reshape(K_all, res, res), index=index, zero_code=has_zero,
+              method=method, scale=scale)
+
+
+def exact_ladder(textures: np.ndarray, ratios, codebook: str = "float32") -> list[VQ]:
+    """Exact PNN codebooks at several ratios from one PNN run: the merge sequence down to
+    K is a prefix of the one down to any smaller K (the merges are greedy and the same),
+    so the run to the largest ratio gives every other one. Returns one :class:`VQ` per
+    ratio (in the order given), each identical to ``vq(textures, ratio=r)``; each one's
+    ``metrics.encode_s`` is the whole run's time (shared)."""
+    x = check_textures(textures)
+    t0 = time.perf_counter()
+    N = len(x)
+    flat = x.reshape(N, -1)
+    Ks = [_target_size(N, None, float(r), None) for r in ratios]
+    zero = zero_mask(flat)
+    nz = np.flatnonzero(~zero)
+    if len(nz) == 0:
+        raise CompressError("all textures are black: nothing to quantise (use cull)")
+    has_zero = bool(zero.any())
+    v = np.ascontiguousarray(flat[nz]).view(np.dtype((np.void, flat.shape[1] * 4))).ravel()
+    _, first, inv, cnt = np.unique(v, return_index=True, return_inverse=True,
+                                   return_counts=True)
+    u = flat[nz[first]]
+    U = len(u)
+    Kns = [K - int(has_zero) for K in Ks]
+    if min(Kns) < 1 or max(Kns) > U:
+        raise CompressError(f"ratios {list(ratios)} need 1..{U} non-black codewords")
+    w = cnt.astype(np.float64)
+    mean, cov, _ = moments(u, weights=w)
+    _, V = principal_axes(cov)
+    X = (u.astype(np.float64) - mean) @ V
+    merges, _ = pnn(X, w.copy(), min(Kns), np.inf)
+    del X
+    reps = [_build(x, u, w, labels_from_merges(U, merges[:U - Kn]), inv, nz, has_zero,
+                   codebook, "exact") for Kn in Kns]
     enc = time.perf_counter() - t0
-    object.__setattr__(rep, "metrics", measure(rep, x, enc))
-    return rep
+    for r in reps:
+        object.__setattr__(r, "metrics", measure(r, x, enc))
+    return reps
