@@ -66,6 +66,8 @@ def suite_bench(names, n, subset, ratios) -> None:
         distinct = len(np.unique(f, axis=0))
         ok = [r for r in ratios if round(len(sub) / r) <= distinct]
         e4 = vq(sub, ratio=4) if 4 in ok else None
+        if e4 is not None:
+            print(f"  {name}: exact 4:1 of {len(sub)}: {e4.metrics.encode_s:.1f} s", flush=True)
         lad = exact_ladder(sub, ok) if ok else []
         q, f4 = {}, None
         for r, e in zip(ok, lad):

@@ -151,13 +151,26 @@ def weighted_means(X, w, lab, K):
     return s, tot
 
 
+#: Fewest levels of :func:`cells_vq` (issue 19): with one level (2:1 and step 2) a merge
+#: blocked by a cell boundary never gets a second chance; measured on 10,000 textures of
+#: the suite's dense-ao-default at 2:1, fast/exact 1.0834 with one level (16.8 s), 1.0068
+#: with two (step 1.414, 44.7 s), 1.0044 with three (step 1.26, 38.8 s), 1.0063 with step
+#: 1.1 (121.5 s); load 7-8, so the times only rank. 4:1 and above already have >= 2
+#: levels at step 2 and are unchanged. See docs/compress.md.
+MIN_LEVELS = 2
+
+
 def cells_vq(X: np.ndarray, n: np.ndarray, K: int | None, max_sse: float, cell: int,
-             step: float = 2.0) -> np.ndarray:
+             step: float = 2.0, min_levels: int = MIN_LEVELS) -> np.ndarray:
     """Labels (U,) int64 of the weighted points ``X`` (U, d) float64 (principal axes),
     ``n`` (U,) weights: :func:`cells_level` repeated on the centroids of the previous
     level, each level dividing the cluster count by at most ``step``, with a fresh
     partition each time, so a merge that a cell boundary blocked at one level can happen
-    at the next (the cells of centroids cover ever larger regions)."""
+    at the next (the cells of centroids cover ever larger regions). With a target K the
+    step is lowered (to no less than 1.1) so that there are at least ``min_levels``
+    levels."""
+    if K is not None and K < len(X) and min_levels > 1:
+        step = min(step, max(1.1, (len(X) / K) ** (1.0 / min_levels)))
     lab = np.arange(len(X))
     pts, wts = X, n
     budget = max_sse
