@@ -57,10 +57,12 @@ def server(store_path):
         yield srv
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser(tmp_path_factory):
+    # Module scope: Playwright's sync API allows one live instance per thread, and other
+    # browser test modules start their own.
     with sync_api.sync_playwright() as p:
-        # A fresh profile per session: no state from elsewhere, nothing left behind.
+        # A fresh profile per module: no state from elsewhere, nothing left behind.
         ctx = p.chromium.launch_persistent_context(
             str(tmp_path_factory.mktemp("chromium-profile")), executable_path=CHROMIUM,
             headless=True, args=FLAGS, accept_downloads=True)
@@ -68,7 +70,7 @@ def browser(tmp_path_factory):
         ctx.close()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def page(browser, server):
     pg = browser.new_page()
     errors: list[str] = []

@@ -126,7 +126,7 @@ def test_view_file_bakes_beside_it_and_resumes_after_kill(tmp_path):
 
     ref = luxel.store.create(tmp_path / "ref.zarr", luxel.io.read(file))
     bake_to_store(ref, luxel.AmbientOcclusion(), progress=False)
-    want, _ = ref.plts(0, decode=False)
+    want = ref.plts(0, decode=False).textures
     np.testing.assert_array_equal(got, want)
 
 

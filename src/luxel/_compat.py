@@ -49,7 +49,7 @@ MODULES = {
 #: answers it, the spelling to use instead).
 MOVED = {
     "luxel.bake": {"prepare_store": ("luxel.cli.bake:prepare_store",
-                                     "luxel.cli.bake.prepare_store")},
+                                     "luxel.store.for_file (or luxel.cli.bake.prepare_store)")},
     "luxel.render": {"accel_for": ("luxel._compat:accel_for",
                                    "luxel.rendering.renderer_for(frame).accel"),
                      "bricks_for": ("luxel._compat:bricks_for",

@@ -47,19 +47,11 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
 
 def prepare_store(input_path: str | os.PathLike[str], output: str | os.PathLike[str] | None,
                   read_options: dict | None = None):
-    """The store to bake into: ``output`` (created from ``input_path`` if it does not exist),
-    or ``input_path`` itself when it is a store and no other output is given.
-
-    An existing output must hold the same scene as the input (frame count, particle counts
-    and the first frame's positions), else BakeError: nothing already baked is touched.
-    No ``-o`` for a particle file is a UsageError.
-    """
-    import numpy as np
-
+    """The store to bake into: ``output`` (see :func:`luxel.store.for_file`), or
+    ``input_path`` itself when it is a store and no other output is given. No ``-o`` for a
+    particle file is a UsageError; the library's "choose another output" becomes "-o"."""
     from ..errors import BakeError
-
-    from ..io import read
-    from ..store import create
+    from ..store import for_file
     from ..store import open as open_store
 
     src = Path(input_path)
@@ -68,18 +60,10 @@ def prepare_store(input_path: str | os.PathLike[str], output: str | os.PathLike[
         return open_store(src, mode="r+")
     if out is None:
         raise UsageError(f"{src}: give -o OUT.zarr (the store to bake into)")
-    scene = read(src, **(read_options or {}))
-    if out.exists() and any(out.iterdir()) if out.is_dir() else out.exists():
-        st = open_store(out, mode="r+")
-        if st.n_frames != len(scene):
-            raise BakeError(f"{out} holds {st.n_frames} frame(s) but {src} has {len(scene)}: "
-                             "it was made from another input; choose another -o")
-        f0 = scene[0]
-        if st.frame_n(0) != len(f0) or not np.array_equal(st.scene[0].positions, f0.positions):
-            raise BakeError(f"{out} holds another scene than {src} (frame 0 differs); "
-                             "choose another -o")
-        return st
-    return create(out, scene)
+    try:
+        return for_file(src, out, read_options)
+    except BakeError as exc:
+        raise BakeError(str(exc).replace("choose another output", "choose another -o")) from None
 
 
 def run(args: argparse.Namespace) -> int:

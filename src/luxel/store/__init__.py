@@ -12,6 +12,7 @@ representations of every frame, with the parameters and versions that made them.
 API
 ---
 :func:`create` (path, scene) -> :class:`Store`; :func:`open` (path, mode) -> :class:`Store`;
+:func:`for_file` (particle file, store path) -> the file's store, made or reopened;
 ``Store.scene`` (lazy), ``Store.n_frames``, ``Store.frame_n(k)``, ``Store.plts(k)`` ->
 :class:`PLTs` (the type ``luxel.bake`` returns),
 ``Store.begin_bake(...)`` -> :class:`BakeWriter`, ``Store.write_rep`` / ``read_rep`` /
@@ -21,10 +22,12 @@ ValueError) naming the store path and frame. The layout is in ``docs/store.md``.
 
 from .._plts import PLTs
 from ._bake import BakeWriter
+from ._input import for_file
 from ._schema import PLT_DTYPES, STORE_VERSION, StoreError
 from ._store import Store, create, open
 
-__all__ = ["BakeWriter", "PLTs", "PLT_DTYPES", "STORE_VERSION", "Store", "StoreError", "create", "open"]
+__all__ = ["BakeWriter", "PLTs", "PLT_DTYPES", "STORE_VERSION", "Store", "StoreError", "create",
+           "for_file", "open"]
 
 
 from .._lazy import lazy_submodules as _lazy_submodules  # noqa: E402

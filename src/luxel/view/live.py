@@ -3,7 +3,7 @@
 Everything the viewer knows about baking lives in this module (the bake's internals are
 refactored elsewhere; the viewer uses only ``luxel bake``'s command line, the store's public
 reads ``Store.plt_status`` / ``Store.plts(..., allow_incomplete=True)``, and
-:func:`luxel.baking.prepare_store` to make the store beside the file).
+:func:`luxel.store.for_file` to make the store beside the file).
 
 * :func:`store_for` makes (or reopens, for the store's resume) the store a file is viewed
   and baked through: ``traj.lammpstrj`` -> ``traj.zarr`` beside it, or ``--store PATH``.
@@ -45,13 +45,13 @@ def store_for(path: str | os.PathLike[str], store: str | os.PathLike[str] | None
     existing store of the same scene is reopened (its bake resumes); one of another scene is
     a BakeError naming it (nothing baked is touched).
     """
-    from ..baking import prepare_store
+    from ..store import for_file
 
     p = Path(path)
     out = Path(store) if store is not None else p.with_name(p.stem + ".zarr")
     if out.resolve() == p.resolve():
         out = p.with_name(p.name + ".zarr")
-    return prepare_store(p, out, read_options)
+    return for_file(p, out, read_options)
 
 
 def has_partial(store) -> bool:
