@@ -120,7 +120,8 @@ def test_view_file_bakes_beside_it_and_resumes_after_kill(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=30)
-    got, params = luxel.store.open(store).plts(0, decode=False)
+    baked = luxel.store.open(store).plts(0, decode=False)
+    got, params = baked.textures, baked.params
     # The same bits as a one-shot bake with the same recipe.
     from luxel.baking import bake_to_store
 

@@ -293,8 +293,8 @@ def partial_textures(store, k: int) -> PartialTextures | None:
         hit = _CACHE.get(key)
         if hit is not None and hit[0] == stamp:
             return hit[1]
-    codes, _, done = store.plts(k, allow_incomplete=True, decode=False)
-    pt = PartialTextures(codes, np.asarray(done, bool), st)
+    baked = store.plts(k, allow_incomplete=True, decode=False)
+    pt = PartialTextures(baked.textures, np.asarray(baked.done, bool), st)
     with _CACHE_LOCK:
         for old in [c for c in _CACHE if c[0] == key[0] and c != key and len(_CACHE) >= 2]:
             del _CACHE[old]
