@@ -67,7 +67,7 @@ def gather_subset(acc, nb, recipe, idx, prev):
 def quality(acc, nb, model, idx, estimator=None, seeds=(1, 2, 3), samples=None):
     """(RMSE of ours, RMSE of the 49-iid bar, pre-pass seconds or None, the last pre-pass),
     RMSEs the mean over ``seeds``: a bar estimated from one draw on a few hundred particles
-    moves by ~10% with the draw (docs/bake.md)."""
+    moves by ~10% with the draw (docs/baking.md)."""
     ref = subset_textures(acc, nb, model, idx, 1024, 7777)
     rmse = lambda t: float(np.sqrt(np.mean((t - ref) ** 2)))  # noqa: E731
     ours, t_pre, prev = [], [], None

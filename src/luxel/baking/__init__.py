@@ -14,7 +14,7 @@ Two estimators for diffuse interreflection (``estimator=``):
   (``prepass_samples``), rounded to float16; the final pass then traces one nearest-hit
   ray per sample and looks the hit point up bilinearly in the pre-pass texture of the
   sphere it hit. At 3 bounces and the default counts that is 37 rays per texel against the
-  path tracer's 140 (measured on the 0.5M block), with less noise (docs/bake.md).
+  path tracer's 140 (measured on the 0.5M block), with less noise (docs/baking.md).
 * ``"path"``: every sample follows one path of up to B reflections (next-event estimation
   of the sun at every vertex). No interpolation; the validation estimator.
 

@@ -26,7 +26,7 @@ __all__ = ["Recipe", "DEFAULT_SAMPLES", "DEFAULT_PREPASS_SAMPLES", "ESTIMATORS",
 #: Samples per texel when ``samples=None`` (and ``prepass_samples=None``): the smallest
 #: counts whose RMSE against a high-sample reference is no worse than 49 independent
 #: uniformly random samples per texel, measured by ``bench/bench_bake.py`` on the 0.5M
-#: cracked block (300 particles, 3 seeds; docs/bake.md): AO meets the bar at 22 (20 misses
+#: cracked block (300 particles, 3 seeds; docs/baking.md): AO meets the bar at 22 (20 misses
 #: by 2%); the gather (3 bounces) at 6 pre-pass + 20 final samples ((6, 16) and (4, 24)
 #: miss); the path tracer, whose later bounces are not stratified, at ~36 (40 kept).
 DEFAULT_SAMPLES = {"ao": 22, "di": 40, "di-gather": 20}

@@ -26,7 +26,7 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
     model_options(p, defaults=True)
     p.add_argument("--res", type=int, default=16, help="texels per side (default 16)")
     p.add_argument("--samples", type=int, default=None,
-                   help="samples per texel (default: the model's, see docs/bake.md; for "
+                   help="samples per texel (default: the model's, see docs/baking.md; for "
                         "--estimator gather, those of the final pass)")
     p.add_argument("--estimator", choices=["gather", "path"], default=None,
                    help="di only: gather (default: a (B-1)-bounce pre-pass, then one ray per "

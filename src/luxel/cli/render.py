@@ -28,7 +28,7 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
                     "Without --eye the camera is fitted to the first frame rendered, looking "
                     "along --view-dir, and stays fixed for a sequence. PNGs are "
                     "sRGB(clip(EXPOSURE x linear)), 8 bit; --npy writes the linear float32 "
-                    "image. See docs/render.md.")
+                    "image. See docs/rendering.md.")
     p.add_argument("file", metavar="INPUT", help="particle file, or a luxel store (.zarr)")
     read_options(p)
     g = p.add_argument_group("shading")
@@ -77,7 +77,7 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
                         "image: N images of one frame (default 100), or one image per frame "
                         "of a sequence (default N: one orbit over the sequence)")
     g.add_argument("--camera-path", default=None, metavar="PATH.json",
-                   help="keyframed camera path (format in docs/render.md)")
+                   help="keyframed camera path (format in docs/rendering.md)")
     g = p.add_argument_group("colours and lighting")
     g.add_argument("--color", default=None, help="R,G,B linear colour for all particles")
     g.add_argument("--color-by", default=None, help="attribute name (or 'type') to colour by")

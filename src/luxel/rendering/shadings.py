@@ -254,7 +254,7 @@ def _phong_shading(code: int) -> tuple[Callable[[Pass], None], Callable[[Pass], 
 
     def fused(p: Pass) -> None:
         # Each band is splatted and shaded by one thread while its hits and depths are in
-        # that core's cache (docs/render.md, "How it works").
+        # that core's cache (docs/rendering.md, "How it works").
         splat_phong(*p.splat(), p.accel, p.colors, p.background, code, p.phong.weights(),
                     p.phong.world_light(p.camera), p.image)
 
