@@ -111,6 +111,20 @@ def _target_size(n_all: int, size, ratio, max_distortion) -> int | None:
     return int(size)
 
 
+def _distinct(flat: np.ndarray) -> tuple:
+    """The distinct non-black rows of ``flat`` (N, T) float32 with their multiplicities
+    (rows compared bytewise): (zero mask (N,), indices of the non-black rows, any black,
+    distinct rows (U, T), each non-black row's distinct index, counts (U,))."""
+    zero = zero_mask(flat)
+    nz = np.flatnonzero(~zero)
+    if len(nz) == 0:
+        raise CompressError("all textures are black: nothing to quantise (use cull)")
+    v = np.ascontiguousarray(flat[nz]).view(np.dtype((np.void, flat.shape[1] * 4))).ravel()
+    _, first, inv, cnt = np.unique(v, return_index=True, return_inverse=True,
+                                   return_counts=True)
+    return zero, nz, bool(zero.any()), flat[nz[first]], inv, cnt
+
+
 def vq(textures: np.ndarray, size: int | None = None, ratio: float | None = None,
        method: str = "exact", seed: int = 0, max_distortion: float | None = None,
        cell: int = FAST_CELL, codebook: str = "float32") -> VQ:
@@ -152,16 +166,7 @@ def vq(textures: np.ndarray, size: int | None = None, ratio: float | None = None
     N = len(x)
     flat = x.reshape(N, -1)
     K = _target_size(N, size, ratio, max_distortion)
-    zero = zero_mask(flat)
-    nz = np.flatnonzero(~zero)
-    if len(nz) == 0:
-        raise CompressError("all textures are black: nothing to quantise (use cull)")
-    has_zero = bool(zero.any())
-    # distinct non-zero textures with multiplicities (rows compared bytewise)
-    v = np.ascontiguousarray(flat[nz]).view(np.dtype((np.void, flat.shape[1] * 4))).ravel()
-    _, first, inv, cnt = np.unique(v, return_index=True, return_inverse=True,
-                                   return_counts=True)
-    u = flat[nz[first]]
+    zero, nz, has_zero, u, inv, cnt = _distinct(flat)
     U = len(u)
     Kn = None
     if K is not None:
@@ -227,15 +232,7 @@ def exact_ladder(textures: np.ndarray, ratios, codebook: str = "float32") -> lis
     N = len(x)
     flat = x.reshape(N, -1)
     Ks = [_target_size(N, None, float(r), None) for r in ratios]
-    zero = zero_mask(flat)
-    nz = np.flatnonzero(~zero)
-    if len(nz) == 0:
-        raise CompressError("all textures are black: nothing to quantise (use cull)")
-    has_zero = bool(zero.any())
-    v = np.ascontiguousarray(flat[nz]).view(np.dtype((np.void, flat.shape[1] * 4))).ravel()
-    _, first, inv, cnt = np.unique(v, return_index=True, return_inverse=True,
-                                   return_counts=True)
-    u = flat[nz[first]]
+    zero, nz, has_zero, u, inv, cnt = _distinct(flat)
     U = len(u)
     Kns = [K - int(has_zero) for K in Ks]
     if min(Kns) < 1 or max(Kns) > U:
