@@ -4,9 +4,10 @@ Usage::
 
     PYTHONPATH=src python bench/bench_cluster.py [--block 90,90,64] [--frames 2] [--chunk 4096]
                                                  [--runs local,c2x1,c1x1] [--tasks 2000]
+                                                 [--samples 36]
 
 Scene: ``--frames`` frames of ``cracked_block(*block)`` (frame f scaled by 1 + 0.01 f, so the
-frames differ), AO at the default 22 samples, 16x16, uint8, chunks of ``--chunk`` particles.
+frames differ), AO at ``--samples`` samples (default: the recipe's default), 16x16, uint8, chunks of ``--chunk`` particles.
 Runs (each into a fresh store, the same recipe; bits compared with the first run):
 
 * ``local``: ``bake_to_store`` on this process, all cores (numba threads);
@@ -65,6 +66,7 @@ def main() -> None:
     ap.add_argument("--chunk", type=int, default=4096)
     ap.add_argument("--runs", default="local,c2x1,c1x1")
     ap.add_argument("--tasks", type=int, default=2000)
+    ap.add_argument("--samples", type=int, default=None, help="AO samples per texel (default: the recipe default)")
     ap.add_argument("--dir", default=None, help="where the stores go (default: a temp dir)")
     a = ap.parse_args()
     os.environ["PYTHONPATH"] = os.pathsep.join(
@@ -74,7 +76,7 @@ def main() -> None:
     block = tuple(int(x) for x in a.block.split(","))
     scene = _scene(block, a.frames)
     n = len(scene[0])
-    recipe = Recipe(AmbientOcclusion(), 16)
+    recipe = Recipe(AmbientOcclusion(), 16, a.samples)
     root = Path(a.dir or tempfile.mkdtemp(prefix="bench-cluster-"))
     root.mkdir(parents=True, exist_ok=True)
     print(f"# {machine()}\n# commit {commit()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
