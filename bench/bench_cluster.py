@@ -50,6 +50,13 @@ def _noop(i: int) -> int:
 
 
 def _peak_rss_mb() -> float:
+    # VmHWM, not ru_maxrss: Linux carries ru_maxrss across fork + exec, so a spawned Dask
+    # worker would report at least its parent's peak (see _common.peak_rss_mb). Self-contained
+    # because it runs on the workers (client.run), where bench/ is not importable.
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
