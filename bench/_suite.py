@@ -26,6 +26,7 @@ from __future__ import annotations
 import hashlib
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -134,8 +135,7 @@ class SceneBench:
         noise_c = float(np.mean(var[self.clear])) / nref
         out, out_c = [], []
         for s in seeds:
-            r = Recipe(recipe.model, RES, recipe.samples, recipe.estimator,
-                       recipe.prepass_samples, seed=s)
+            r = replace(recipe, seed=s)
             d2 = (self.ours(r, self.idx) - mean) ** 2
             out.append(math.sqrt(max(float(np.mean(d2)) - noise, 0.0)))
             out_c.append(math.sqrt(max(float(np.mean(d2[self.clear])) - noise_c, 0.0)))
@@ -161,10 +161,34 @@ class SceneBench:
         return min(t_ours) * scale + t_pre, min(t_str) * scale
 
 
-def recipe(row: str, samples: int | None = None, prepass: int | None = None) -> Recipe:
+def recipe(row: str, samples: int | None = None, prepass: int | None = None,
+           counts: str | None = None, denoise: float | None = None) -> Recipe:
     """The recipe of a suite row at the given counts (None: luxel's defaults)."""
     model, est = MODELS[row]
-    return Recipe(model, RES, samples, est, prepass if est == "gather" else None)
+    return Recipe(model, RES, samples, est, prepass if est == "gather" else None,
+                  counts=counts, denoise=denoise)
+
+
+def parse_count(v: str) -> tuple:
+    """A --sweep value: "S", "P+S" (the gather), optionally ":RULE" and ":KAPPA" (AO: e.g.
+    "24:neighbours:0.5", "24::0.5") -> (samples, prepass, counts, denoise)."""
+    parts = v.strip().split(":")
+    head = parts[0]
+    smp, pre = ((int(head.split("+")[1]), int(head.split("+")[0])) if "+" in head
+                else (int(head), None))
+    counts = parts[1] if len(parts) > 1 and parts[1] else None
+    denoise = float(parts[2]) if len(parts) > 2 and parts[2] else None
+    return smp, pre, counts, denoise
+
+
+def label(r: Recipe) -> str:
+    """The sample counts of a recipe as the tables print them."""
+    s = f"{r.prepass_samples} + {r.samples}" if r.gathers else str(r.samples)
+    if r.counts != "uniform":
+        s += f" by {r.counts}"
+    if r.denoise:
+        s += f", shrink {r.denoise:g}"
+    return s
 
 
 def seeds_for(sb: SceneBench) -> tuple[int, ...]:
@@ -177,15 +201,15 @@ def run_scene(sb: SceneBench, rows, counts: dict[str, list[tuple]], timing: bool
               seeds=None, quality: bool = True):
     """Table rows [scene, N, model, samples, RMSE, bar, ratio ± its standard error, meets,
     (ours s, straight s,
-    speed-up)] for each row and each (samples, prepass) in counts[row] (default: [(None,
-    None)]). The pre-pass runs single-threaded, so its recorded time is the timing's."""
+    speed-up)] for each row and each (samples, prepass, counts, denoise) in counts[row]
+    (default: luxel's defaults). The pre-pass runs single-threaded, so its recorded time is the timing's."""
     out = []
     seeds = seeds or seeds_for(sb)
     with threads(1):
         for row in rows:
-            for smp, pre in counts.get(row, [(None, None)]):
-                r = recipe(row, smp, pre)
-                s = f"{r.prepass_samples} + {r.samples}" if r.gathers else str(r.samples)
+            for spec in counts.get(row, [(None, None, None, None)]):
+                r = recipe(row, *spec)
+                s = label(r)
                 if quality:
                     q, se, qc = sb.rmse(r, seeds)
                     bar = sb.bar(r.model)

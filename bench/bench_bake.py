@@ -125,7 +125,8 @@ def main() -> None:
     ap.add_argument("--rows", default=None,
                     help="--suite: these models only (';' separated, e.g. 'AO;DI sky, path')")
     ap.add_argument("--sweep", default=None,
-                    help="--suite: 'ROW=COUNTS;...', counts comma separated, 'P+F' for the gather")
+                    help="--suite: 'ROW=COUNTS;...', counts comma separated, 'P+F' for the gather, "
+                    "'S:RULE:KAPPA' for AO's count rule and shrinkage (e.g. 24:neighbours:0.5)")
     ap.add_argument("--no-timing", action="store_true", help="--suite: quality only")
     ap.add_argument("--no-quality", action="store_true", help="--suite: timing only")
     ap.add_argument("--suite-subset", type=int, default=96,
@@ -214,8 +215,7 @@ def suite_main(args) -> None:
     if args.sweep:
         for part in args.sweep.split(";"):
             row, vals = part.split("=")
-            counts[row.strip()] = [(int(v.split("+")[1]), int(v.split("+")[0])) if "+" in v
-                                   else (int(v), None) for v in vals.split(",")]
+            counts[row.strip()] = [_suite.parse_count(v) for v in vals.split(",")]
         rows = [r for r in rows if r in counts]
     print(f"# suite: {', '.join(names)}; subset {args.suite_subset} particles per scene, "
           f"references {_suite.N_REF} samples, 3-16 seeds (more on small scenes), single-threaded; "

@@ -12,6 +12,8 @@ refitted to the visible ones (luxel.baking._buried, docs/baking.md "Overlapping 
 so the plain texel mean that the brute force estimates is not what it holds.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -40,8 +42,7 @@ def _rmse(frame, particles, ref, recipe, seeds):
     noise = float(np.mean((ref * (1 - ref))[clear])) / N_REF
     out = []
     for s in seeds:
-        tex = bake_frame(frame, Recipe(recipe.model, RES, recipe.samples, seed=s,
-                                       sampler=recipe.sampler))[particles]
+        tex = bake_frame(frame, replace(recipe, resolution=RES, seed=s))[particles]
         out.append(np.sqrt(max(float(np.mean(((tex - ref) ** 2)[clear])) - noise, 0.0)))
     return float(np.mean(out))
 

@@ -21,7 +21,9 @@ from luxel.store import open as open_store
 
 
 def test_defaults_are_resolved_when_made():
-    assert Recipe(AmbientOcclusion()).samples == 36
+    r = Recipe(AmbientOcclusion())
+    assert (r.samples, r.counts, r.denoise) == (24, "neighbours", 0.5)
+    assert Recipe(AmbientOcclusion(), samples=None, counts="uniform", denoise=0.0).samples == 36
     r = Recipe(DiffuseInterreflection(3))
     assert (r.estimator, r.samples, r.prepass_samples, r.gathers) == ("gather", 20, 6, True)
     r = Recipe(DiffuseInterreflection(3), estimator="path")
@@ -29,8 +31,9 @@ def test_defaults_are_resolved_when_made():
     r = Recipe(DiffuseInterreflection(0), estimator="gather")
     assert (r.estimator, r.samples, r.prepass_samples) == ("path", 36, None)
     # Equal when they bake the same bits.
-    assert Recipe(AmbientOcclusion(), samples=36) == Recipe(AmbientOcclusion())
-    assert hash(Recipe(AmbientOcclusion(), samples=36)) == hash(Recipe(AmbientOcclusion()))
+    same = Recipe(AmbientOcclusion(), samples=24, counts="neighbours", denoise=0.5)
+    assert same == Recipe(AmbientOcclusion()) and hash(same) == hash(Recipe(AmbientOcclusion()))
+    assert Recipe(AmbientOcclusion(), samples=24) != Recipe(AmbientOcclusion())  # plain
 
 
 def test_frozen_small_and_picklable():

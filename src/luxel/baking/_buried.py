@@ -38,6 +38,9 @@ from ..config import njit
 #: most probable texture under sample noise of a fixed variance and a prior on the curvature,
 #: whose balance does not depend on how many samples there are (measured: docs/baking.md).
 LAMBDA = 0.5
+#: The weight per sample of texel (lam = LAMBDA_PER_SAMPLE x samples per texel) for the
+#: default sampling of issue 17 (``luxel.baking.chunks.fit_weight``): LAMBDA at 256 samples.
+LAMBDA_PER_SAMPLE = LAMBDA / 256
 #: Above this nf x band^2 (free texels times the band's width squared: res 16 stays far below)
 #: the banded Cholesky factorisation would cost more than conjugate gradients, which solve to
 #: a relative residual of CG_TOLERANCE in at most CG_ITERATIONS steps instead.

@@ -25,7 +25,8 @@ from .._sampling import sobol4_scrambled
 from .._sphere import bilinear_taps, onb, row_z_bounds
 from ..accel import any_hit
 from ..config import njit, pjit
-from ._buried import LAMBDA, fit_buried, whole_buried
+from ._buried import fit_buried, whole_buried
+from ._denoise import shrink
 from ._neighbour_rays import BURIED, INSIDE, nb_query, nearest, sun_visible
 
 
@@ -155,20 +156,24 @@ def _finish_texel(out, pi, i, j, total, visible, samples):
 
 
 @pjit
-def ao_chunk(acc, nb, start, stop, smp, max_distance, out):
+def ao_chunk(acc, nb, start, stop, smp, max_distance, out, counts, lam, kappa):
     """Ambient occlusion textures of particles [start, stop) into ``out`` (stop-start, h, w) f32.
 
     T = fraction of cosine-weighted directions from area-uniform points of the texel whose
     ray meets no other sphere within ``max_distance``; samples inside an overlapping sphere
     (buried) are left out, and the texels holding them refitted (``_buried``). ``nb``: the
-    frame's ``Neighbours``; ``smp``: :class:`Sampling`. Returns the number of rays.
+    frame's ``Neighbours``; ``smp``: :class:`Sampling` (its table has at least max(counts)
+    rows); ``counts`` (stop-start,) int64: samples per texel of each particle (the first
+    counts[p] points of the particle's Sobol' set: a particle baked with S samples gets the
+    bits of a bake with S samples everywhere); ``lam`` (stop-start,) float64: the refit's
+    curvature weight per particle; ``kappa`` (stop-start,) float64: the texel-space shrinkage
+    of each particle (``_denoise``; 0: none). Returns the number of rays.
     """
     nbs, ndx, ndy, ndz, nr = nb.start, nb.dx, nb.dy, nb.dz, nb.r
-    h, w, param, samples, seed, sampler, table = smp
+    h, w, param, _samples, seed, sampler, table = smp
     centers = acc.centers
     radii = acc.radii
     m = stop - start
-    mb = _m_bits(samples)
     nrays = 0
     for pi in numba.prange(m):
         p = start + pi
@@ -181,8 +186,10 @@ def ao_chunk(acc, nb, start, stop, smp, max_distance, out):
         if whole_buried(ndx, ndy, ndz, nr, s_, e_, r):
             out[pi] = 0.0
             continue
-        pat = _pattern(table, hash_key(seed, p, 0, 0), samples, sampler, mb, w)
+        samples = counts[pi]
+        pat = _pattern(table, hash_key(seed, p, 0, 0), samples, sampler, _m_bits(samples), w)
         vals = np.empty((h, w, samples), np.float32)
+        free = np.zeros((h, w), np.bool_)
         nbur = 0
         for i in range(h):
             zt, zb = row_z_bounds(i, h, param)
@@ -210,14 +217,18 @@ def ao_chunk(acc, nb, start, stop, smp, max_distance, out):
                         seen += 1
                         vals[i, j, k] = 1.0
                 nrays += vis
+                free[i, j] = vis < samples
                 _finish_texel(out, pi, i, j, seen, vis, samples)
+        # Shrink first, so that the refit of the buried texels leans on the shrunk values of
+        # their clear neighbours (the shrinkage leaves buried texels out of every blur).
+        shrink(out[pi], free, samples, kappa[pi], 1.0)
         if nbur > 0:
-            fit_buried(pat[:, ::6], vals, h, w, param, LAMBDA, out[pi])
+            fit_buried(pat[:, ::6], vals, h, w, param, lam[pi], out[pi])
     return nrays
 
 
 @pjit
-def di_chunk(acc, nb, start, stop, smp, light, out, rays):
+def di_chunk(acc, nb, start, stop, smp, light, out, rays, lam, kappa, scale):
     """Diffuse interreflection textures of particles [start, stop) into ``out``
     (stop-start, h, w) float32 (``nb``: the frame's ``Neighbours``; ``smp``:
     :class:`Sampling`; ``light``: :class:`Light`).
@@ -227,8 +238,9 @@ def di_chunk(acc, nb, start, stop, smp, light, out, rays):
     ``sky_term`` (sky radiance / L_ref) times the path throughput; with ``sun_term`` > 0 the
     sun (unit direction ``sun``) is sampled at every vertex, adding sun_term * max(n.s, 0) * V.
     A sample inside another (overlapping) sphere is buried: left out, and the texels holding
-    such samples refitted (``_buried``). ``rays`` (stop-start,) gets the number of rays traced
-    per particle.
+    such samples refitted (``_buried``, curvature weight ``lam``). ``rays`` (stop-start,) gets
+    the number of rays traced per particle. ``kappa``: the texel-space shrinkage (``_denoise``,
+    values up to ``scale``; 0: none).
     """
     nbs, nbi, ndx, ndy, ndz, nr = nb.start, nb.items, nb.dx, nb.dy, nb.dz, nb.r
     complete, reach = nb.complete, nb.reach
@@ -251,6 +263,7 @@ def di_chunk(acc, nb, start, stop, smp, light, out, rays):
         pat = _pattern(table, key, samples, sampler, mb, w)
         bdir = _bounce_dirs(key, samples, bounces)
         vals = np.empty((h, w, samples), np.float32)
+        free = np.zeros((h, w), np.bool_)
         nbur = 0
         nrays = 0
         for i in range(h):
@@ -340,14 +353,16 @@ def di_chunk(acc, nb, start, stop, smp, light, out, rays):
                     else:
                         vals[i, j, k] = val
                         vis += 1
+                free[i, j] = vis < samples
                 _finish_texel(out, pi, i, j, total, vis, samples)
+        shrink(out[pi], free, samples, kappa, scale)
         if nbur > 0:
-            fit_buried(pat[:, ::6], vals, h, w, param, LAMBDA, out[pi])
+            fit_buried(pat[:, ::6], vals, h, w, param, lam, out[pi])
         rays[pi] = nrays
 
 
 @pjit
-def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays):
+def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays, lam, kappa, scale):
     """B-bounce textures of particles [start, stop) from a (B-1)-bounce bake ``t_prev``.
 
     T_B(x) = direct(x) + albedo * E_w[T_{B-1}(y(x, w))]: per sample one nearest-hit ray from
@@ -357,7 +372,8 @@ def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays):
     parametrization. With ``sun_term`` > 0 a shadow ray from x adds sun_term * max(n.s, 0)
     when unblocked (the sun-lit part of later bounces is in ``t_prev``). A sample inside
     another (overlapping) sphere is buried: left out, and the texels holding such samples
-    refitted (``_buried``). ``rays`` (stop-start,) gets the rays.
+    refitted (``_buried``, curvature weight ``lam``). ``rays`` (stop-start,) gets the rays.
+    ``kappa``: the texel-space shrinkage (``_denoise``, values up to ``scale``; 0: none).
     ``nb``, ``smp``, ``light``: as :func:`di_chunk` (``light.bounces`` is not used: the
     bounces beyond the first are in ``t_prev``).
     """
@@ -382,6 +398,7 @@ def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays):
         cy = np.float64(centers[p, 1])
         cz = np.float64(centers[p, 2])
         vals = np.empty((h, w, samples), np.float32)
+        free = np.zeros((h, w), np.bool_)
         nbur = 0
         nrays = 0
         for i in range(h):
@@ -444,7 +461,9 @@ def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays):
                         val += g
                     vals[i, j, k] = val
                     vis += 1
+                free[i, j] = vis < samples
                 _finish_texel(out, pi, i, j, total, vis, samples)
+        shrink(out[pi], free, samples, kappa, scale)
         if nbur > 0:
-            fit_buried(pat[:, ::6], vals, h, w, param, LAMBDA, out[pi])
+            fit_buried(pat[:, ::6], vals, h, w, param, lam, out[pi])
         rays[pi] = nrays

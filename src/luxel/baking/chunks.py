@@ -23,14 +23,16 @@ from .._sampling import sobol_table
 from .._sphere import PARAMETRIZATIONS
 from ..accel._neighbours import Neighbours, build_neighbours, empty_neighbours
 from ..errors import BakeError
+from ._buried import LAMBDA, LAMBDA_PER_SAMPLE
 from ._kernels import (SAMPLER_RANDOM, SAMPLER_SOBOL, Light, Sampling, ao_chunk, di_chunk,
                        gather_chunk)
 from .models import AmbientOcclusion, DiffuseInterreflection, Model
 from .recipe import Recipe
 
 __all__ = ["Chunk", "PARALLEL_CHUNK", "NEIGHBOUR_REACH", "Progress", "Sink", "as_prepass",
-           "bake_chunk", "bake_one", "chunk_textures", "enumerate_chunks", "gather_chunk_textures",
-           "neighbours_for", "recipe_chunk", "run_chunks"]
+           "bake_chunk", "bake_one", "chunk_textures", "enumerate_chunks", "fit_weight",
+           "gather_chunk_textures", "max_count", "neighbours_for", "overlapping",
+           "particle_counts", "particle_denoise", "recipe_chunk", "run_chunks"]
 
 #: A chunk: (index k, first particle, one past the last).
 Chunk = tuple[int, int, int]
@@ -63,10 +65,89 @@ def neighbours_for(acc, model: Model | None = None) -> Neighbours:
     return nb if nb is not None else empty_neighbours(len(acc.radii))
 
 
+def overlapping(acc, nb: Neighbours, start: int, stop: int) -> np.ndarray:
+    """(stop-start,) bool: particles [start, stop) that overlap a sphere of their neighbour
+    list (centres closer than the sum of the radii): those whose surface is partly buried."""
+    s0, s1 = int(nb.start[start]), int(nb.start[stop])
+    d2 = nb.dx[s0:s1] ** 2 + nb.dy[s0:s1] ** 2 + nb.dz[s0:s1] ** 2
+    k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
+    rp = np.repeat(np.asarray(acc.radii[start:stop], np.float64), k)
+    hit = d2 < (rp + nb.r[s0:s1]) ** 2
+    out = np.zeros(stop - start, bool)
+    np.logical_or.at(out, np.repeat(np.arange(stop - start), k), hit)
+    return out
+
+
+def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) -> np.ndarray:
+    """Samples per texel of particles [start, stop), (stop-start,) int64, by the recipe's
+    ``counts`` rule. "uniform": every particle ``recipe.samples``. "neighbours", with S =
+    ``recipe.samples`` and k the length of the particle's AO neighbour list (spheres within
+    one mean radius of its surface: :func:`neighbours_for`):
+
+    ======================  ===========  =================  ==========
+    particle                k >= 6       3 <= k <= 5        k < 3
+    ======================  ===========  =================  ==========
+    overlapping none        ceil(2S/3)   ceil(5S/6)         S
+    overlapping a neighbour ceil(5S/6)   ceil(7S/6)         ceil(3S/2)
+    ======================  ===========  =================  ==========
+
+    (S = 24: 16 / 20 / 24 and 20 / 28 / 36). A particle that overlaps a neighbour is not
+    shrunk (:func:`particle_denoise`), so it takes the counts that meet the quality bar
+    with plain means. A pure function of the scene and the recipe (no sample decides it),
+    so every texel stays an unbiased mean and a chunk's bits do not depend on threads,
+    chunking or interruption. Where no lists are built (radii more than 4x the median
+    apart) every particle counts as isolated: S."""
+    s = recipe.samples
+    out = np.full(stop - start, s, np.int64)
+    if recipe.counts == "neighbours":
+        k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
+        ov = overlapping(acc, nb, start, stop)
+        out[k >= 3] = -(-5 * s // 6)
+        out[k >= 6] = -(-2 * s // 3)
+        out[ov] = -(-3 * s // 2)
+        out[ov & (k >= 3)] = -(-7 * s // 6)
+        out[ov & (k >= 6)] = -(-5 * s // 6)
+    return out
+
+
+def max_count(recipe: Recipe) -> int:
+    """The most samples per texel :func:`particle_counts` gives any particle."""
+    return -(-3 * recipe.samples // 2) if recipe.counts == "neighbours" else recipe.samples
+
+
+def particle_denoise(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) -> np.ndarray:
+    """The shrinkage kappa of particles [start, stop), (stop-start,) float64: the recipe's
+    ``denoise``, except 0 for a particle that overlaps a neighbour under the "neighbours"
+    rule (measured: shrinking them made the light away from the intersection curves darker,
+    issue 13; docs/baking.md)."""
+    out = np.full(stop - start, float(recipe.denoise), np.float64)
+    if recipe.counts == "neighbours":
+        out[overlapping(acc, nb, start, stop)] = 0.0
+    return out
+
+
+def fit_weight(recipe: Recipe, counts: np.ndarray | None) -> np.ndarray | float:
+    """The curvature weight lam of the refit of partly buried particles (``_buried``): per
+    particle of ``counts`` (AO), else for the recipe's sample count.
+
+    The plain estimator (``counts="uniform"``, ``denoise=0``: every recipe recorded before
+    those fields existed) keeps ``LAMBDA`` whatever the count, so that its stores resume with
+    their bits. Otherwise lam is ``LAMBDA_PER_SAMPLE`` x the particle's samples per texel: the
+    penalty keeps the same weight relative to the data term (a sum over the samples) at every
+    count, as at 256 samples, where ``LAMBDA`` was chosen; a fixed lam at 16-24 samples weighs
+    the curvature ~10x more and flattens the rise of the light away from a crease (too bright
+    there: docs/baking.md, "Overlapping spheres")."""
+    if recipe.counts == "uniform" and recipe.denoise == 0.0:
+        return LAMBDA if counts is None else np.full(len(counts), LAMBDA, np.float64)
+    if counts is None:
+        return LAMBDA_PER_SAMPLE * recipe.samples
+    return LAMBDA_PER_SAMPLE * counts.astype(np.float64)
+
+
 def _sampling(recipe: Recipe) -> Sampling:
     r = recipe
     return Sampling(r.resolution, r.resolution, PARAMETRIZATIONS[r.parametrization],
-                    r.samples, r.seed, SAMPLERS[r.sampler], _table(r.samples))
+                    r.samples, r.seed, SAMPLERS[r.sampler], _table(max_count(r)))
 
 
 def _light(model: DiffuseInterreflection) -> Light:
@@ -93,8 +174,11 @@ def chunk_textures(acc, recipe: Recipe, start: int, stop: int, nb: Neighbours | 
     model = recipe.model
     if isinstance(model, AmbientOcclusion):
         md = math.inf if model.max_distance is None else model.max_distance
+        counts = particle_counts(acc, nb, recipe, start, stop)
+        lam = fit_weight(recipe, counts)
+        kappa = particle_denoise(acc, nb, recipe, start, stop)
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            nrays = ao_chunk(acc, nb, start, stop, smp, md, out)
+            nrays = ao_chunk(acc, nb, start, stop, smp, md, out, counts, lam, kappa)
         return out, int(nrays)
     rays = np.zeros(stop - start, np.int64)
     light = _light(model)
@@ -105,10 +189,13 @@ def chunk_textures(acc, recipe: Recipe, start: int, stop: int, nb: Neighbours | 
             raise BakeError(f"the pre-pass textures must be ({len(acc.radii)}, {res}, {res}) "
                             f"float32, got {prev.shape} {prev.dtype}")
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            gather_chunk(acc, nb, start, stop, smp, light, prev, out, rays)
+            gather_chunk(acc, nb, start, stop, smp, light, prev, out, rays,
+                         float(fit_weight(recipe, None)), float(recipe.denoise),
+                         float(model.scale()))
     else:
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            di_chunk(acc, nb, start, stop, smp, light, out, rays)
+            di_chunk(acc, nb, start, stop, smp, light, out, rays, float(fit_weight(recipe, None)),
+                     float(recipe.denoise), float(model.scale()))
     return out, int(rays.sum())
 
 

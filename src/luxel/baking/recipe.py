@@ -2,11 +2,11 @@
 
 A :class:`Recipe` is a small frozen dataclass, validated once, when it is made, with the
 defaults that depend on the model and estimator resolved then (``Recipe(AmbientOcclusion())
-.samples == 36``). ``luxel.bake``, :func:`~luxel.baking.bake_frame` and
-:func:`~luxel.baking.bake_to_store` take one (or build one from their keyword arguments), the
-store records :meth:`Recipe.params` as the bake's provenance and :meth:`Recipe.from_params`
-reads it back, and it pickles to a few hundred bytes: what a cluster executor sends to its
-workers beside the chunk ranges.
+.samples == 24``, ``.counts == "neighbours"``, ``.denoise == 0.5``). ``luxel.bake``,
+:func:`~luxel.baking.bake_frame` and :func:`~luxel.baking.bake_to_store` take one (or build
+one from their keyword arguments), the store records :meth:`Recipe.params` as the bake's
+provenance and :meth:`Recipe.from_params` reads it back, and it pickles to a few hundred
+bytes: what a cluster executor sends to its workers beside the chunk ranges.
 """
 
 from __future__ import annotations
@@ -21,23 +21,32 @@ from .._sphere import PARAMETRIZATIONS
 from ..errors import BakeError
 from .models import AmbientOcclusion, DiffuseInterreflection, Model, model_from_dict
 
-__all__ = ["Recipe", "DEFAULT_SAMPLES", "DEFAULT_PREPASS_SAMPLES", "ESTIMATORS", "SAMPLER_NAMES"]
+__all__ = ["Recipe", "COUNT_RULES", "DEFAULT_COUNTS", "DEFAULT_DENOISE", "DEFAULT_SAMPLES",
+           "DEFAULT_PREPASS_SAMPLES", "ESTIMATORS", "SAMPLER_NAMES"]
 
 #: Samples per texel when ``samples=None`` (and ``prepass_samples=None``): the smallest
 #: counts whose RMSE against a high-sample reference is no worse than 49 independent
 #: uniformly random samples per texel on every scene of the quality suite
 #: (``luxel.scene.examples.suite()``: dense, gapped, gas, clusters, two sizes, overlapping,
 #: a molecule), measured by ``bench/bench_bake.py --suite`` against an independent
-#: straightforward path tracer (docs/baking.md, "The quality suite"). AO: 36 (the clustered
-#: scene needs it: 32 misses by 1.4%, 36 meets by 4%; the random gas meets at 30, the dense
-#: block at 20, which is why 22 was the default when the block was the only scene); the gather
-#: (3 bounces): 6 pre-pass + 20 final samples; the path tracer, whose later bounces are not
-#: stratified: 40 (the gas meets it by 1%).
-DEFAULT_SAMPLES = {"ao": 36, "di": 40, "di-gather": 20}
+#: straightforward path tracer (docs/baking.md, "The quality suite"). AO: 24 for a particle
+#: with few neighbours, fewer for denser ones (:data:`DEFAULT_COUNTS`), then the texel-space
+#: shrinkage (:data:`DEFAULT_DENOISE`); "ao-plain": 36, the plain estimator's (every
+#: particle the same count, no shrinkage: the clustered scene needs it), also DI with 0
+#: bounces; the gather (3 bounces): 6 pre-pass + 20 final samples; the path tracer, whose
+#: later bounces are not stratified: 40 (the gas meets it by 1%).
+DEFAULT_SAMPLES = {"ao": 24, "ao-plain": 36, "di": 40, "di-gather": 20}
 DEFAULT_PREPASS_SAMPLES = 6
 ESTIMATORS = ("gather", "path")
 #: The samplers (the kernels' codes for them are in ``chunks.SAMPLERS``).
 SAMPLER_NAMES = ("sobol", "random")
+#: Rules for the samples per texel of each particle (``luxel.baking.chunks.particle_counts``):
+#: "uniform" (every particle ``samples``) or "neighbours" (fewer for particles with many
+#: spheres in their AO neighbour list: ambient occlusion only).
+COUNT_RULES = ("uniform", "neighbours")
+#: The default rule and shrinkage for ambient occlusion with ``samples=None``.
+DEFAULT_COUNTS = "neighbours"
+DEFAULT_DENOISE = 0.5
 
 _MAX_COUNT = 1 << 20
 
@@ -66,6 +75,21 @@ class Recipe:
     seed : key of the random numbers, 0 <= seed < 2**63 (same scene and recipe -> same bits)
     parametrization : "latlong" (DESIGN.md) or "equal-area"
     sampler : "sobol" (randomised Sobol' set per particle, default) or "random" (independent)
+    counts : ambient occlusion: the samples per texel of each particle, "uniform" (every
+        particle ``samples``) or "neighbours" (``samples`` for a particle with fewer than 3
+        spheres within one mean radius of its surface, 5/6 of it with 3-5, 2/3 with 6 or
+        more: ``luxel.baking.chunks.particle_counts``). None: "neighbours" when
+        ``samples`` is None too, else "uniform". Other models: "uniform".
+    denoise : kappa of the texel-space shrinkage applied to each texture after sampling
+        (``luxel.baking._denoise``; 0: none, the plain means; for the gather, of the final
+        pass). None: for ambient occlusion :data:`DEFAULT_DENOISE` when ``samples`` is None
+        too, else 0; for diffuse interreflection 0.
+
+    With ``samples``, ``counts`` and ``denoise`` all None, ambient occlusion takes the
+    default sampling (24 / 20 / 16 samples by neighbours, shrinkage 0.5); a recipe that gives
+    only ``samples`` is the plain estimator (every texel the plain mean of that many
+    samples), as before these fields existed. A store's recorded parameters without
+    ``counts`` and ``denoise`` mean "uniform" and 0 (:meth:`from_params`).
 
     Raises BakeError for a value out of range or parameters that do not fit the model (an
     estimator for AO, a pre-pass without the gather, a sun too bright for the pre-pass's
@@ -80,6 +104,8 @@ class Recipe:
     seed: int = 0
     parametrization: str = "latlong"
     sampler: str = "sobol"
+    counts: str | None = None
+    denoise: float | None = None
 
     def __post_init__(self) -> None:
         model = self.model
@@ -97,10 +123,37 @@ class Recipe:
         if self.sampler not in SAMPLER_NAMES:
             raise BakeError(f"sampler must be one of {list(SAMPLER_NAMES)}, got {self.sampler!r}")
         est, pre, default = self._sampling(model)
+        counts, denoise = self._rule(model)
+        if isinstance(model, AmbientOcclusion) and counts == "uniform" and denoise == 0.0:
+            default = DEFAULT_SAMPLES["ao-plain"]
         samples = default if self.samples is None else _count("samples", self.samples)
         for name, v in (("resolution", int(res)), ("seed", int(seed)), ("samples", samples),
-                        ("estimator", est), ("prepass_samples", pre)):
+                        ("estimator", est), ("prepass_samples", pre), ("counts", counts),
+                        ("denoise", denoise)):
             object.__setattr__(self, name, v)  # frozen: resolved once, here
+
+    def _rule(self, model: Model) -> tuple[str, float]:
+        """(counts, denoise) after the defaults: the default sampling of AO only when none
+        of samples, counts and denoise is given."""
+        counts, denoise = self.counts, self.denoise
+        if counts is not None and counts not in COUNT_RULES:
+            raise BakeError(f"counts must be one of {list(COUNT_RULES)}, got {counts!r}")
+        if denoise is not None:
+            if isinstance(denoise, bool) or not isinstance(denoise, (int, float)) or not (
+                    0.0 <= float(denoise) <= 16.0):
+                raise BakeError(f"denoise must be a number in 0..16, got {denoise!r}")
+            denoise = float(denoise)
+        if not isinstance(model, AmbientOcclusion):
+            if counts not in (None, "uniform"):
+                raise BakeError("counts='neighbours' is for ambient occlusion (diffuse "
+                                "interreflection samples every particle alike)")
+            return "uniform", 0.0 if denoise is None else denoise
+        default = self.samples is None and counts is None and denoise is None
+        if counts is None:
+            counts = DEFAULT_COUNTS if default else "uniform"
+        if denoise is None:
+            denoise = DEFAULT_DENOISE if default else 0.0
+        return counts, denoise
 
     def _sampling(self, model: Model) -> tuple[str | None, int | None, int]:
         """(estimator, prepass_samples, default samples) after the model's rules."""
@@ -122,7 +175,7 @@ class Recipe:
             if prepass_samples is not None:
                 raise BakeError("bounces=0 has no pre-pass (a single ray per sample); leave "
                                 "prepass_samples out")
-            return "path", None, DEFAULT_SAMPLES["ao"]
+            return "path", None, DEFAULT_SAMPLES["ao-plain"]
         if est == "path":
             if prepass_samples is not None:
                 raise BakeError("prepass_samples is for the gather estimator")
@@ -162,6 +215,12 @@ class Recipe:
             d["estimator"] = self.estimator
             if self.estimator == "gather":
                 d["prepass_samples"] = self.prepass_samples
+        # Recorded only when they are not the plain estimator, so that a recipe that bakes
+        # the bits of a store made before they existed has that store's parameters.
+        if self.counts != "uniform":
+            d["counts"] = self.counts
+        if self.denoise != 0.0:
+            d["denoise"] = self.denoise
         if version:
             from .. import __version__
 
@@ -172,20 +231,23 @@ class Recipe:
     def from_params(cls, params: dict[str, Any]) -> Recipe:
         """The recipe of recorded parameters (:meth:`params`, e.g. a store's
         ``plt_status(k)["params"]``); a store made before the gather existed recorded no
-        estimator for diffuse interreflection: it path-traced."""
+        estimator for diffuse interreflection: it path-traced; one made before ``counts`` and
+        ``denoise`` existed sampled every particle alike, without shrinkage."""
         d = dict(params)
         est = d.get("estimator")
         if d.get("model") == "di" and est is None:
             est = "path"
         return cls(model_from_dict(d), d["resolution"], d["samples"], est,
                    d.get("prepass_samples"), d.get("seed", 0),
-                   d.get("parametrization", "latlong"), d.get("sampler", "sobol"))
+                   d.get("parametrization", "latlong"), d.get("sampler", "sobol"),
+                   d.get("counts", "uniform"), d.get("denoise", 0.0))
 
     def with_sampling(self, samples: int | None, estimator: str | None,
-                      prepass_samples: int | None) -> Recipe:
+                      prepass_samples: int | None, counts: str | None = None,
+                      denoise: float | None = None) -> Recipe:
         """This recipe with other sampling (None: the default for the model), validated."""
         return replace(self, samples=samples, estimator=estimator,
-                       prepass_samples=prepass_samples)
+                       prepass_samples=prepass_samples, counts=counts, denoise=denoise)
 
 
 #: The recipe's fields, in order (for the keyword forms of bake, bake_frame, bake_to_store).

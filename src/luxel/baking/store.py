@@ -27,7 +27,7 @@ __all__ = ["CHUNK_SIZE", "adopt_sampling", "bake_to_store"]
 CHUNK_SIZE = 4096
 
 #: Parameters a bake takes by default when not given (they may change between versions).
-_SAMPLING = ("samples", "estimator", "prepass_samples")
+_SAMPLING = ("samples", "estimator", "prepass_samples", "counts", "denoise")
 
 
 class _WriterSink:
@@ -205,16 +205,22 @@ def adopt_sampling(st, recipe: Recipe, frames: Sequence[int]) -> tuple[Recipe, s
                 if f not in _SAMPLING + ("luxel_version", "res", "_estimator_implied")]
         if any(p.get(f) != new.get(f) for f in same) or int(p["res"]) != recipe.resolution:
             return recipe, None
-        key = (p.get("samples"), p.get("estimator"), p.get("prepass_samples"))
-        if key == (recipe.samples, recipe.estimator, recipe.prepass_samples):
+        # A bake recorded without counts and denoise sampled every particle alike, unshrunk.
+        key = (p.get("samples"), p.get("estimator"), p.get("prepass_samples"),
+               p.get("counts", "uniform"), p.get("denoise", 0.0))
+        if key == (recipe.samples, recipe.estimator, recipe.prepass_samples, recipe.counts,
+                   recipe.denoise):
             return recipe, None
         try:
-            adopted = recipe.with_sampling(p.get("samples"), p.get("estimator"),
-                                           p.get("prepass_samples"))
+            adopted = recipe.with_sampling(*key)
         except BakeError:
             return recipe, None
         what = (f"{adopted.prepass_samples} + {adopted.samples}" if adopted.gathers
                 else str(adopted.samples))
+        if adopted.counts != "uniform":
+            what += f" (by {adopted.counts})"
+        if adopted.denoise:
+            what += f", shrinkage {adopted.denoise:g},"
         est = f" ({adopted.estimator})" if adopted.estimator else ""
         return adopted, (f"{st.where(k)} was started with {what} samples{est}; continuing "
                          "with those (give samples= or estimator= to choose, force=True to "

@@ -33,6 +33,13 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
                         "sample and a texture lookup) or path (full paths, for validation)")
     p.add_argument("--prepass-samples", type=int, default=None,
                    help="di gather: samples per texel of the pre-pass (default 6)")
+    p.add_argument("--counts", choices=["uniform", "neighbours"], default=None,
+                   help="ao: samples per texel of each particle: neighbours (the default "
+                        "without --samples: fewer for particles with many close neighbours) "
+                        "or uniform")
+    p.add_argument("--denoise", type=float, default=None, metavar="KAPPA",
+                   help="texel-space shrinkage after sampling (ao: default 0.5 without "
+                        "--samples, else 0: the plain means; di: default 0)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--frames", default=None, help="frame K or range A:B[:STEP] (default: all)")
     p.add_argument("--dtype", choices=["uint8", "float16"], default="uint8",
@@ -73,6 +80,8 @@ def run(args: argparse.Namespace) -> int:
     model = model_from_args(args.model, args)
     if args.model == "ao" and (args.estimator or args.prepass_samples is not None):
         raise UsageError("--estimator and --prepass-samples are for --model di")
+    if args.model == "di" and args.counts is not None:
+        raise UsageError("--counts is for --model ao")
     opts = {} if args.radius is None else {"radius": args.radius}
     if args.format:
         opts["format"] = args.format
@@ -81,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         # Checked before anything is read or written.
         recipe = Recipe(model, args.res, args.samples, args.estimator, args.prepass_samples,
-                        args.seed, args.parametrization, args.sampler)
+                        args.seed, args.parametrization, args.sampler, args.counts, args.denoise)
         cl = None
         spec = cluster_of(args)
         if spec is not None:
@@ -128,8 +137,8 @@ def _bake(args: argparse.Namespace, st, recipe, cl) -> int:
             raise UsageError(f"--frames {args.frames} selects no frame (the store has "
                              f"{st.n_frames})")
         ks = list(range(st.n_frames)) if frames is None else frames
-        if not args.force and (args.samples, args.estimator, args.prepass_samples) == (
-                None, None, None):
+        if not args.force and (args.samples, args.estimator, args.prepass_samples, args.counts,
+                               args.denoise) == (None, None, None, None, None):
             recipe, note = adopt_sampling(st, recipe, ks)
             if note and not args.quiet:
                 print(f"luxel: {in_flags(note)}", file=sys.stderr)
