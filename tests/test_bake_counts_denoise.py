@@ -120,6 +120,30 @@ def test_count_rule_follows_the_neighbours():
             == 24).all()
 
 
+def test_partly_buried_particles_with_many_neighbours_are_not_shrunk():
+    from luxel.baking.chunks import overlapping, particle_denoise
+
+    f = examples.packing(4, 4, 3, radius=1.0, spacing=1.8, jitter=0.05)[0]  # all overlap
+    pair = examples.pair(1.6)[0]
+    r = Recipe(AmbientOcclusion())
+    for frame, k_want, counts, kappa in ((f, None, None, None), (pair, 1, 24, 0.5)):
+        acc = accel.build(frame)
+        nb = neighbours_for(acc, r.model)
+        n = len(frame)
+        c = np.asarray(frame.positions, np.float64)
+        d = np.linalg.norm(c[:, None] - c[None], axis=2)
+        np.fill_diagonal(d, np.inf)
+        np.testing.assert_array_equal(overlapping(acc, nb, 0, n), (d < 2.0).any(axis=1))
+        k = _neighbour_count(frame)
+        got_c = particle_counts(acc, nb, r, 0, n)
+        got_k = particle_denoise(acc, nb, r, 0, n)
+        if k_want is None:
+            np.testing.assert_array_equal(got_c, np.where(k >= 6, 20, 28))
+            assert (got_k == 0.0).all() and (k >= 3).all()
+        else:
+            assert (k == k_want).all() and (got_c == counts).all() and (got_k == kappa).all()
+
+
 def test_count_rule_bakes_the_bits_of_plain_bakes_at_its_counts():
     f = _layer()
     k = _neighbour_count(f)

@@ -84,19 +84,19 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
     ``recipe.samples`` and k the length of the particle's AO neighbour list (spheres within
     one mean radius of its surface: :func:`neighbours_for`):
 
-    ======================  ===========  =================  ==========
-    particle                k >= 6       3 <= k <= 5        k < 3
-    ======================  ===========  =================  ==========
-    overlapping none        ceil(2S/3)   ceil(5S/6)         S
-    overlapping a neighbour ceil(5S/6)   ceil(7S/6)         ceil(3S/2)
-    ======================  ===========  =================  ==========
+    * k >= 6: ceil(2S/3) (16 at S = 24), or ceil(5S/6) (20), not shrunk, for a particle
+      that overlaps a neighbour;
+    * 3 <= k <= 5: ceil(5S/6) (20), or ceil(7S/6) (28), not shrunk, if it overlaps one;
+    * k < 3: S (24), shrunk whether it overlaps a neighbour or not.
 
-    (S = 24: 16 / 20 / 24 and 20 / 28 / 36). A particle that overlaps a neighbour is not
-    shrunk (:func:`particle_denoise`), so it takes the counts that meet the quality bar
-    with plain means. A pure function of the scene and the recipe (no sample decides it),
-    so every texel stays an unbiased mean and a chunk's bits do not depend on threads,
-    chunking or interruption. Where no lists are built (radii more than 4x the median
-    apart) every particle counts as isolated: S."""
+    Shrinking a partly buried particle with many neighbours (a packing, a molecule) made the
+    light away from its intersection curves darker (issue 13: :func:`particle_denoise`), so
+    those take the counts that meet the quality bar with plain means; a partly buried
+    particle with few neighbours (a pair, a gas) is shrunk like any other. A pure function of
+    the scene and the recipe (no sample decides it), so every texel stays an unbiased mean
+    before the shrinkage and a chunk's bits do not depend on threads, chunking or
+    interruption. Where no lists are built (radii more than 4x the median apart) every
+    particle counts as isolated: S."""
     s = recipe.samples
     out = np.full(stop - start, s, np.int64)
     if recipe.counts == "neighbours":
@@ -104,7 +104,6 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
         ov = overlapping(acc, nb, start, stop)
         out[k >= 3] = -(-5 * s // 6)
         out[k >= 6] = -(-2 * s // 3)
-        out[ov] = -(-3 * s // 2)
         out[ov & (k >= 3)] = -(-7 * s // 6)
         out[ov & (k >= 6)] = -(-5 * s // 6)
     return out
@@ -112,17 +111,19 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
 
 def max_count(recipe: Recipe) -> int:
     """The most samples per texel :func:`particle_counts` gives any particle."""
-    return -(-3 * recipe.samples // 2) if recipe.counts == "neighbours" else recipe.samples
+    return -(-7 * recipe.samples // 6) if recipe.counts == "neighbours" else recipe.samples
 
 
 def particle_denoise(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) -> np.ndarray:
     """The shrinkage kappa of particles [start, stop), (stop-start,) float64: the recipe's
-    ``denoise``, except 0 for a particle that overlaps a neighbour under the "neighbours"
-    rule (measured: shrinking them made the light away from the intersection curves darker,
-    issue 13; docs/baking.md)."""
+    ``denoise``, except 0, under the "neighbours" rule, for a particle that overlaps a
+    neighbour and has 3 or more in its AO list (measured on issue 13's references: shrinking
+    those made the light away from the intersection curves of a lattice 0.006 darker and the
+    bias near them 0.003 brighter; docs/baking.md)."""
     out = np.full(stop - start, float(recipe.denoise), np.float64)
     if recipe.counts == "neighbours":
-        out[overlapping(acc, nb, start, stop)] = 0.0
+        k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
+        out[overlapping(acc, nb, start, stop) & (k >= 3)] = 0.0
     return out
 
 
