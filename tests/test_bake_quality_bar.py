@@ -22,7 +22,9 @@ from luxel.scene import examples
 
 from .naive import ao_monte_carlo, clear_texels
 
-RES = 8  # 64 texels per particle keeps the brute-force reference to about a second
+# The default resolution: the default sampling's shrinkage blurs over 3x3 texels, whose bias
+# grows with the texel size (at 8x8 the pair misses the bar by 9%: docs/baking.md).
+RES = 16
 N_REF = 1024
 
 
