@@ -38,18 +38,27 @@ import _suite  # noqa: E402
 from _common import commit, machine, table  # noqa: E402
 
 from luxel.baking import AmbientOcclusion, Recipe  # noqa: E402
-from luxel.baking.chunks import particle_counts  # noqa: E402
+from luxel.baking.chunks import particle_counts, particle_denoise  # noqa: E402
 from luxel.config import threads  # noqa: E402
 from luxel.scene import examples  # noqa: E402
 
 
-def shrink_sure(t: np.ndarray, free: np.ndarray, samples: np.ndarray, kappa: float):
+a_kappa = 0.5
+
+
+def shrink_sure(t: np.ndarray, free: np.ndarray, samples: np.ndarray, kappa: np.ndarray):
     """(shrunk (N, h, w), SURE (N, h, w)) of plain textures t (N, h, w), buried texels
     ``free`` (N, h, w) bool, samples (N,) per texel."""
     n, h, w = t.shape
     t = t.astype(np.float64)
     wts = np.zeros_like(t)
     acc = np.zeros_like(t)
+    # Buried texels and their 8 neighbours are not shrunk (luxel.baking._denoise).
+    near = free.copy()
+    for di in (-1, 0, 1):
+        rows = np.clip(np.arange(h) + di, 0, h - 1)
+        for dj in (-1, 0, 1):
+            near |= free[:, rows][:, :, (np.arange(w) + dj) % w]
     keep = ~free
     for di, wi in ((-1, 1), (0, 2), (1, 1)):
         rows = np.clip(np.arange(h) + di, 0, h - 1)
@@ -62,13 +71,16 @@ def shrink_sure(t: np.ndarray, free: np.ndarray, samples: np.ndarray, kappa: flo
     b = acc / wts
     c = 4.0 / wts
     pb = np.clip(b, 0.0, 1.0)
-    s2 = kappa * pb * (1 - pb) / samples[:, None, None]
+    s2 = kappa[:, None, None] * pb * (1 - pb) / samples[:, None, None]
     d = t - b
     g = s2 / (s2 + d * d + 1e-12)
-    f = np.where(free, t, t + g * (b - t))
+    f = np.where(near, t, t + g * (b - t))
     dfdt = 1.0 - (1.0 - c) * g * (s2 - d * d) / (s2 + d * d + 1e-12)
-    sure = (f - t) ** 2 + 2 * s2 * dfdt - s2
-    return f, sure, s2
+    dfdt = np.where(near, 1.0, dfdt)
+    # sigma^2: the noise model with kappa, also where the texel is not shrunk
+    sig2 = a_kappa * pb * (1 - pb) / samples[:, None, None]
+    sure = (f - t) ** 2 + 2 * sig2 * dfdt - sig2
+    return f, sure, sig2
 
 
 def main() -> None:
@@ -89,12 +101,14 @@ def main() -> None:
         r0 = Recipe(model, _suite.RES, counts="neighbours", denoise=0.0, samples=24)
         nb = sb._nbs["ao"]
         S = np.concatenate([particle_counts(sb.acc, nb, r0, int(p), int(p) + 1) for p in sb.idx])
+        K = np.concatenate([particle_denoise(sb.acc, nb, replace(r0, denoise=a.kappa), int(p),
+                                             int(p) + 1) for p in sb.idx])
         est, meas, est0, meas0, lib_diff = [], [], [], [], 0.0
         with threads(1):
             for s in _suite.seeds_for(sb):
                 t = sb.ours(replace(r0, seed=s), sb.idx)
                 lib = sb.ours(replace(r0, seed=s, denoise=a.kappa), sb.idx)
-                f, sure, s2 = shrink_sure(t, ~clear, S, a.kappa)
+                f, sure, s2 = shrink_sure(t, ~clear, S, K)
                 # On particles without buried texels the library's output is this formula.
                 whole = clear.all(axis=(1, 2))
                 lib_diff = max(lib_diff, float(np.abs(f[whole] - lib[whole]).max()))
