@@ -111,7 +111,8 @@ def main() -> None:
                 f, sure, s2 = shrink_sure(t, ~clear, S, K)
                 # On particles without buried texels the library's output is this formula.
                 whole = clear.all(axis=(1, 2))
-                lib_diff = max(lib_diff, float(np.abs(f[whole] - lib[whole]).max()))
+                if whole.any():
+                    lib_diff = max(lib_diff, float(np.abs(f[whole] - lib[whole]).max()))
                 est.append(float(np.mean(sure[clear])))
                 meas.append(float(np.mean((lib - mean)[clear] ** 2)) - noise)
                 est0.append(float(np.mean(s2[clear])))
