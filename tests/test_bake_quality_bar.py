@@ -12,6 +12,8 @@ refitted to the visible ones (luxel.baking._buried, docs/baking.md "Overlapping 
 so the plain texel mean that the brute force estimates is not what it holds.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -20,7 +22,9 @@ from luxel.scene import examples
 
 from .naive import ao_monte_carlo, clear_texels
 
-RES = 8  # 64 texels per particle keeps the brute-force reference to about a second
+# The default resolution: the default sampling's shrinkage blurs over 3x3 texels, whose bias
+# grows with the texel size (at 8x8 the pair misses the bar by 9%: docs/baking.md).
+RES = 16
 N_REF = 1024
 
 
@@ -40,8 +44,7 @@ def _rmse(frame, particles, ref, recipe, seeds):
     noise = float(np.mean((ref * (1 - ref))[clear])) / N_REF
     out = []
     for s in seeds:
-        tex = bake_frame(frame, Recipe(recipe.model, RES, recipe.samples, seed=s,
-                                       sampler=recipe.sampler))[particles]
+        tex = bake_frame(frame, replace(recipe, resolution=RES, seed=s))[particles]
         out.append(np.sqrt(max(float(np.mean(((tex - ref) ** 2)[clear])) - noise, 0.0)))
     return float(np.mean(out))
 
