@@ -14,6 +14,11 @@ clock; same machine).
 
     python bench/bench_view_start.py FILE [--runs cold,warm] [--size 1024x768]
         [--src DIR] [--cache DIR] [--render client|server]
+    python bench/bench_view_start.py --demo [--runs cold,warm]
+
+``--demo`` times ``luxel demo --no-browser`` instead (what ``make demo`` runs once the
+install is done; a fresh output folder each run): the address, the viewer's first frames,
+and when the demo's bake reported its first chunks (``/api/status``).
 
 ``--src DIR`` runs the viewer from another checkout's ``src`` (PYTHONPATH), so that an old
 and a new version can be interleaved under the same load; the server's warm-up report
@@ -38,13 +43,49 @@ FLAGS = ["--no-sandbox", "--disable-quic", "--no-first-run", "--disable-backgrou
          "--use-angle=gl-egl", "--ignore-gpu-blocklist"]
 
 
-def one(file: Path, cache: Path, size: str, keep_store: bool, extra: list[str],
-        src: Path | None = None) -> dict:
+def cpu_seconds(root: int) -> dict[str, float]:
+    """CPU seconds (user + system) used so far by the living descendants of process
+    ``root``, by kind: the viewer's server, its warm-up workers, the bake, Chromium."""
+    tick = os.sysconf("SC_CLK_TCK")
+    procs: dict[int, tuple[int, float, str]] = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        f = stat[stat.rindex(")") + 2:].split()
+        procs[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / tick, cmd)
+    out: dict[str, float] = {}
+    for pid, (_, cpu, cmd) in procs.items():
+        q, seen = pid, 0
+        while q in procs and q != root and seen < 64:
+            q, seen = procs[q][0], seen + 1
+        if q != root or pid == root:
+            continue
+        kind = ("warm-up workers" if "luxel.view.warmup" in cmd else
+                "bake" if "luxel.view.live" in cmd or " bake " in cmd else
+                "server" if "luxel.cli" in cmd else
+                "chromium" if "chrom" in cmd else "other")
+        out[kind] = round(out.get(kind, 0.0) + cpu, 2)
+    return out
+
+
+def one(file: Path | None, cache: Path, size: str, keep_store: bool, extra: list[str],
+        src: Path | None = None, until_ready: bool = False) -> dict:
+    """One start: ``luxel view FILE`` (or ``luxel demo`` when ``file`` is None)."""
     from playwright.sync_api import sync_playwright
 
-    store = file.with_name(file.stem + ".zarr")
-    if not keep_store:
-        shutil.rmtree(store, ignore_errors=True)
+    if file is not None:
+        store = file.with_name(file.stem + ".zarr")
+        if not keep_store:
+            shutil.rmtree(store, ignore_errors=True)
+        cmd = ["view", str(file), "--no-browser", *extra]
+    else:
+        out = Path(tempfile.mkdtemp(prefix="luxel-demo-"))
+        cmd = ["demo", "-o", str(out), "--no-browser", *extra]
     env = dict(os.environ, XDG_CACHE_HOME=str(cache))
     env.pop("NUMBA_CACHE_DIR", None)
     if src is not None:
@@ -54,9 +95,8 @@ def one(file: Path, cache: Path, size: str, keep_store: bool, extra: list[str],
                                                    headless=True, args=FLAGS)
         page = ctx.new_page()
         t0 = time.time()
-        proc = subprocess.Popen([sys.executable, "-m", "luxel.cli", "view", str(file),
-                                 "--no-browser", *extra], env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True)
+        proc = subprocess.Popen([sys.executable, "-m", "luxel.cli", *cmd], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         lines, url = [], None
         try:
             while url is None:
@@ -78,37 +118,59 @@ def one(file: Path, cache: Path, size: str, keep_store: bool, extra: list[str],
                 page.wait_for_function("window.luxel.firstServerFrame() !== null",
                                        timeout=600_000, polling=50)
                 t_server = page.evaluate("window.luxel.firstServerFrame()") / 1e3
+            cpu = cpu_seconds(os.getpid())  # by the first frame (the server's, if any)
+            if until_ready:  # every kernel compiled: the next start is warm for all of them
+                page.wait_for_function("window.luxel.status().warmup.ready === true",
+                                       timeout=600_000, polling=200)
             warm = page.evaluate("fetch('api/status').then((r) => r.json())")["warmup"]
             # "ready" (every kernel of the page loaded, the fused ones too): when it was,
             # if it was by the first server frame (the fused kernels may compile for
             # minutes after it; the first frames do not wait for them).
             ready = warm.get("seconds") if warm.get("ready") else None
+            chunk = None
+            if file is None:  # the demo: until its bake has a chunk in the viewer
+                page.wait_for_function(
+                    "(() => { const b = window.luxel.status().bake;"
+                    " return b && b.frames[0].chunks_done > 0; })()", timeout=600_000,
+                    polling=100)
+                chunk = round(time.time() - t0, 2)
         finally:
             proc.terminate()
             proc.wait(timeout=20)
             ctx.close()
+            if file is None:
+                shutil.rmtree(out, ignore_errors=True)
     return {"url_s": round(t_url - t0, 2), "first_frame_s": round(t_first - t0, 2),
             "first_server_frame_s": None if t_server is None else round(t_server - t0, 2),
-            "server_ready_s": ready, "render": render,
+            "server_ready_s": ready, "render": render, "first_chunk_s": chunk, "cpu_s": cpu,
             "warmup": {k: warm.get(k) for k in ("steps", "compiled", "seconds")}}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("file", type=Path)
+    ap.add_argument("file", type=Path, nargs="?", default=None)
+    ap.add_argument("--demo", action="store_true", help="time `luxel demo` instead")
     ap.add_argument("--runs", default="cold,warm")
     ap.add_argument("--size", default="1024x768")
     ap.add_argument("--keep-store", action="store_true")
     ap.add_argument("--cache", type=Path, default=None, help="XDG_CACHE_HOME (default: fresh)")
     ap.add_argument("--src", type=Path, default=None, help="the luxel sources to run (PYTHONPATH)")
     ap.add_argument("--render", default=None, help="luxel view --render (client, server)")
+    ap.add_argument("--ready", action="store_true",
+                    help="a cold run lasts until the server's warm-up is ready (every kernel "
+                         "compiled), so that the warm runs after it load every kernel; else "
+                         "it stops at the first frame (the fused kernels then compile during "
+                         "the next start)")
     ap.add_argument("extra", nargs="*", help="more `luxel view` options (after --)")
     a = ap.parse_args()
+    if (a.file is None) != a.demo:
+        ap.error("give FILE or --demo")
     cache = a.cache or Path(tempfile.mkdtemp(prefix="luxel-cold-cache-"))
     print(f"cache {cache}; {os.cpu_count()} cpus; load {os.getloadavg()[0]:.1f}", flush=True)
     for run in a.runs.split(","):
         extra = a.extra + (["--render", a.render] if a.render else [])
-        r = one(a.file.resolve(), cache, a.size, a.keep_store, extra, a.src)
+        r = one(None if a.demo else a.file.resolve(), cache, a.size, a.keep_store, extra,
+                a.src, until_ready=a.ready and run == "cold")
         print(f"{run}: {r} (load {os.getloadavg()[0]:.1f})", flush=True)
 
 

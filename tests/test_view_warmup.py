@@ -46,12 +46,16 @@ def test_synthetic_steps_compile_what_real_frames_use(stores):
     # Every step on the workers' synthetic frame (all variants), then the server's steps on
     # real stores (uint8 bake and its cull / VQ / two PCA variants; a float16 bake) and real
     # requests of every representation, a partial bake among them: no new specialisation.
+    # As the workers do: NumPy-built acceleration structure and bricks, each step with the
+    # other steps' kernels replaced by stand-ins.
     frame = wu.synthetic_frame()
-    steps = wu.Steps(Renderer(frame, accel=luxel.accel.build(frame, kind="grid")))
-    keys = ["accel", "encode", "ray-phong", "splat-phong"]
+    steps = wu.Steps(Renderer(frame, accel=wu.synthetic_accel(frame),
+                              bricks=wu.synthetic_bricks(frame)))
+    keys = ["grid", "bricks", "encode", "ray-vis", "ray-shade", "splat-phong"]
     keys += [f"{h}-plt-{v}" for h in ("ray", "splat") for v in wu.VARIANTS]
     for k in keys:
-        steps.run(k)
+        with wu._skipping(k):
+            steps.run(k)
     before = _signatures()
     from luxel.view.data import Source
     from luxel.view.live import PartialTextures
@@ -86,20 +90,59 @@ def test_synthetic_steps_compile_what_real_frames_use(stores):
     assert not new, f"kernels specialised again for the real frames: {new}"
 
 
+def test_synthetic_structures_have_the_real_types():
+    # The workers' NumPy-built acceleration structures and bricks type like the real ones
+    # (numba would compile every kernel again for another type), and are valid: they give
+    # the real ones' image.
+    import numba
+
+    from luxel.rendering._bricks import build_bricks
+
+    frame = wu.synthetic_frame()
+    pairs = [(wu.synthetic_accel(frame, k), luxel.accel.build(frame, kind=k))
+             for k in ("grid", "bvh")]
+    pairs.append((wu.synthetic_bricks(frame), build_bricks(frame.positions, frame.radii)))
+    for fake, real in pairs:
+        assert type(fake) is type(real)
+        assert [numba.typeof(a) for a in fake] == [numba.typeof(a) for a in real]
+    cam = Camera((20.0, 30.0, 25.0), (2.5, 2.5, 2.5), (0.0, 0.0, 1.0), 30.0, 64, 48)
+    real = Renderer(frame)
+    for vis in ("raster", "raycast"):
+        for kind in ("grid", "bvh"):
+            fake = Renderer(frame, accel=wu.synthetic_accel(frame, kind),
+                            bricks=wu.synthetic_bricks(frame))
+            for mode in ("phong", "phong-shadows"):
+                assert np.array_equal(fake.render(cam, mode, visibility=vis),
+                                      real.render(cam, mode, visibility=vis)), (vis, kind, mode)
+
+
 def test_worker_reports_each_step():
     # In this process (the kernels are cached by now): the skipping stand-ins restore the
     # renderer's kernels afterwards.
     from luxel.rendering import renderer, shadings
 
-    vis, shade = renderer.visibility_kernel, shadings.phong_kernel
+    vis, shade, inside = renderer.visibility_kernel, shadings.phong_kernel, renderer.eye_inside
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        wu.worker_main(["--steps", "accel,encode,ray-vis,ray-shade,ray-plt-u8,splat-plt-u8",
-                        "--accel", "grid"])
+        wu.worker_main(["--steps", "grid,bricks,encode,ray-vis,ray-shade,ray-plt-u8,"
+                        "splat-plt-u8,accel", "--accel", "grid"])
     lines = out.getvalue().split("\n")
-    for k in ("accel", "encode", "ray-vis", "ray-shade", "ray-plt-u8", "splat-plt-u8"):
+    for k in ("grid", "bricks", "encode", "ray-vis", "ray-shade", "ray-plt-u8", "splat-plt-u8",
+              "accel"):
         assert f"luxel-warmup done {k}" in lines, out.getvalue()
     assert renderer.visibility_kernel is vis and shadings.phong_kernel is shade
+    assert renderer.eye_inside is inside
+
+
+def test_split_halves_the_first_frame_and_holds_the_rest(monkeypatch):
+    # Nothing cached: the first frame's kernels on both workers, the rest after them.
+    monkeypatch.setattr(wu, "marked", lambda key: False)
+    a, b = wu.split(["accel", "encode", "ray-phong", "splat-phong", "ray-plt-u8",
+                     "splat-plt-u8"])
+    assert a == ["grid", "ray-vis", "splat-phong"]
+    assert b == ["encode", "bricks", "ray-shade", "ray-plt-u8", "splat-plt-u8"]
+    first = [k for k in a + b if k in wu.FIRST]
+    assert sorted(first) == ["bricks", "encode", "grid", "ray-shade", "ray-vis"]
 
 
 def test_server_with_workers_draws_ray_cast_until_fused(stores, tmp_path, monkeypatch):
@@ -122,7 +165,7 @@ def test_server_with_workers_draws_ray_cast_until_fused(stores, tmp_path, monkey
     assert w.first.wait(300) and w.ready.wait(300)
     st = w.state()
     assert st["error"] is None, st
-    assert {"ray-vis", "ray-shade", "splat-phong"} <= set(st["compiled"]), st
+    assert {"grid", "bricks", "ray-vis", "ray-shade", "splat-phong"} <= set(st["compiled"]), st
     assert set(st["steps"]) == set(w._keys)
     assert remote.render(q)[0]["visibility"] == "raster"
     assert (tmp_path / "markers" / "splat-phong").exists()

@@ -51,13 +51,22 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from ..store import open as open_store
     from ..view import serve
+    from ..view.warmup import prestart
 
+    # The viewer's kernels compile in two workers from now on (as `luxel view` does; on a
+    # warm machine they find them cached and start nothing): Phong + shadows, and the PLT
+    # kernels of the bake's 8-bit textures.
+    workers = prestart(("u8",))
     # --force: the demo's own store; a bake left there by another luxel (other defaults) is
     # replaced, an identical one resumed or kept.
     srv = serve(open_store(path, mode="r+"), open_browser=not args.no_browser, block=False,
-                bake="di", bake_options=("--samples", str(DEMO_SAMPLES), "--force"))
+                bake="di", bake_options=("--samples", str(DEMO_SAMPLES), "--force"),
+                warm_workers=workers)
     try:
-        _phong_images(out)  # while the viewer warms up and the bake runs
+        # The demo's own images once the viewer can draw (until then the cores compile the
+        # viewer's first frame; the images' kernels would delay it), while the bake runs.
+        srv.warmup.first.wait()
+        _phong_images(out)
         if srv.bake is None or srv.bake.wait():
             _plt_images(path, out, args.quiet)
         else:

@@ -48,22 +48,30 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--format, --radius and --topology are for a particle file, not a store")
     # A cold start's kernels compile in two workers from now on, while the file is read and
     # the store made (the workers find them cached on a warm start and start nothing).
-    from ..view.warmup import prestart
+    from ..view.warmup import prebuild, prestart
 
     # Not with --render client: the browser draws; the workers would only delay this start
     # and share the cores with its WebGL (the warm-up starts them after the address).
-    workers = [] if args.render == "client" else prestart(
-        ("u8",) if bake is not None and not is_store(data) else ())
+    server = args.render != "client"
+    workers = prestart(("u8",) if bake is not None and not is_store(data) else ()) \
+        if server else []
+    # A warm start builds frame 0's acceleration structure while the store is made and the
+    # server starts (the first frame needs it; on a cold start a worker compiles its kernels).
+    prebuilt = {}
     try:
         if not is_store(data):
-            if bake is None:
-                from ..io import read
+            from ..io import read
 
-                data = read(data, **options)
+            scene = read(data, **options)
+            fut = prebuild(scene[0]) if server else None
+            if fut is not None:
+                prebuilt[0] = fut
+            if bake is None:
+                data = scene
             else:
                 from ..view.live import store_for
 
-                st = store_for(data, args.store_path, options)
+                st = store_for(data, args.store_path, options, scene=scene)
                 print(f"luxel view: baking into {st.path}", flush=True)
                 data = st
         elif args.store_path is not None:
@@ -81,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         query = "&".join(f"{k}={v}" for k, v in (("mode", args.mode), ("render", args.render))
                          if v is not None and not (k == "render" and v == "auto"))
         serve(data, host=args.host, port=args.port, open_browser=not args.no_browser,
-              query=query, bake=bake, warm_workers=workers)
+              query=query, bake=bake, warm_workers=workers, prebuilt=prebuilt)
     finally:
         # The command ends (served, a file that does not open, Ctrl-C): a worker still
         # compiling or waiting for its server's answer would outlive it for nothing.

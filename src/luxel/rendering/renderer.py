@@ -48,6 +48,8 @@ class Renderer:
     data : Scene, Frame, or Store (whose scene it renders and whose textures ``plt`` reads)
     frame : which frame of a Scene or Store
     accel : a prebuilt :class:`luxel.accel.Accel` of this frame (else built on first need)
+    bricks : prebuilt splatting bricks of this frame (``_bricks.build_bricks`` of its
+        positions and radii; else built on first need)
 
     Several threads may render with one Renderer at once (each has its own image buffers;
     the per-frame structures are built once, under a lock), and :meth:`prepare` builds what a
@@ -57,7 +59,8 @@ class Renderer:
     objects are taken as immutable.
     """
 
-    def __init__(self, data: "Scene | Frame | Any", frame: int = 0, *, accel=None) -> None:
+    def __init__(self, data: "Scene | Frame | Any", frame: int = 0, *, accel=None,
+                 bricks: Bricks | None = None) -> None:
         from ..store import Store
 
         self.store = data if isinstance(data, Store) else None
@@ -77,11 +80,16 @@ class Renderer:
         self._accel = accel
         if accel is not None:
             self._check_accel(accel)
-        self._bricks: Bricks | None = None
+        if bricks is not None and len(bricks.ids) != len(f):
+            raise RenderError("the bricks were built for another frame")
+        self._bricks: Bricks | None = bricks
         self._colors: dict[Any, np.ndarray] = {}
         self._textures: dict[Any, tuple[Any, PLTSource]] = {}
         self._local = threading.local()  # per-thread image buffers
-        self._build = threading.Lock()
+        # One lock each: the acceleration structure and the bricks may be built at once by
+        # two threads (their kernels release the GIL: the viewer's first frame needs both).
+        self._build_accel = threading.Lock()
+        self._build_bricks = threading.Lock()
 
     def __repr__(self) -> str:
         src = f"store {self.store.path}" if self.store is not None else "a frame"
@@ -92,7 +100,7 @@ class Renderer:
     def accel(self) -> _accel.AccelType:
         """The frame's acceleration structure, built on first use."""
         if self._accel is None:
-            with self._build:
+            with self._build_accel:
                 if self._accel is None:
                     self._accel = _accel.build(self.frame)
         return self._accel
@@ -101,7 +109,7 @@ class Renderer:
     def bricks(self) -> Bricks:
         """The frame's splatting bricks (see ``_bricks.py``), built on first use."""
         if self._bricks is None:
-            with self._build:
+            with self._build_bricks:
                 if self._bricks is None:
                     self._bricks = build_bricks(self.frame.positions, self.frame.radii)
         return self._bricks

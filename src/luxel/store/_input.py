@@ -11,20 +11,23 @@ from ..errors import BakeError
 
 
 def for_file(input_path: str | os.PathLike[str], output: str | os.PathLike[str],
-             read_options: dict | None = None):
+             read_options: dict | None = None, scene=None):
     """The store at ``output`` for the particle file ``input_path``, opened "r+": created from
     the file if ``output`` does not exist (or is an empty folder), else the existing store,
     which must hold the same scene (frame count, particle counts and the first frame's
     positions) — else BakeError naming both, and nothing already baked is touched.
 
     ``read_options``: keywords of :func:`luxel.read` (``format``, ``radius``, ``topology``).
+    ``scene``: the file already read with them (a :class:`~luxel.scene.Scene`; then the
+    file is not read again).
     """
     from ..io import read
     from ._store import create
     from ._store import open as open_store
 
     src, out = Path(input_path), Path(output)
-    scene = read(src, **(read_options or {}))
+    if scene is None:
+        scene = read(src, **(read_options or {}))
     if out.exists() and any(out.iterdir()) if out.is_dir() else out.exists():
         st = open_store(out, mode="r+")
         if st.n_frames != len(scene):

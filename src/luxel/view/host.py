@@ -23,7 +23,7 @@ class ViewServer:
 
     def __init__(self, data: Any, host: str = "127.0.0.1", port: int = 0,
                  bake: str | None = None, bake_options: tuple[str, ...] = (),
-                 warm_workers: "list | tuple" = ()) -> None:
+                 warm_workers: "list | tuple" = (), prebuilt: "dict | None" = None) -> None:
         import uvicorn
 
         from .warmup import Warmup
@@ -37,7 +37,8 @@ class ViewServer:
             if bake is not None and frames_to_bake(self.source.store):
                 self.bake = LiveBake(self.source.store, bake, bake_options)
             partial = self.bake is not None or has_partial(self.source.store)
-        self.warmup = Warmup(RemoteRenderer(self.source), partial=partial, started=warm_workers)
+        self.warmup = Warmup(RemoteRenderer(self.source, prebuilt), partial=partial,
+                             started=warm_workers)
         if self.bake is not None:  # the chunks visible in the page's view first
             self.bake.order = self.warmup.remote.visible_chunks
         fam = socket.AF_INET6 if ":" in host else socket.AF_INET
@@ -119,7 +120,8 @@ class ViewServer:
 
 def serve(store_path: Any, host: str = "127.0.0.1", port: int = 0, open_browser: bool = True,
           block: bool = True, query: str = "", bake: str | None = None,
-          bake_options: tuple[str, ...] = (), warm_workers: "list | tuple" = ()) -> ViewServer:
+          bake_options: tuple[str, ...] = (), warm_workers: "list | tuple" = (),
+          prebuilt: "dict | None" = None) -> ViewServer:
     """Serve the viewer for a store (path or Store) or a Scene on ``host:port``.
 
     Parameters
@@ -134,13 +136,15 @@ def serve(store_path: Any, host: str = "127.0.0.1", port: int = 0, open_browser:
         (resuming what an earlier run baked); None: show what is baked
     bake_options : more ``luxel bake`` options for that bake
     warm_workers : warm-up workers started already (:func:`luxel.view.warmup.prestart`)
+    prebuilt : frame -> Future of (acceleration structure, bricks) being built already
+        (:func:`luxel.view.warmup.prebuild`)
 
     Returns
     -------
     the :class:`ViewServer` (stopped when ``block``; running otherwise)
     """
     srv = ViewServer(store_path, host, port, bake=bake, bake_options=bake_options,
-                     warm_workers=warm_workers)
+                     warm_workers=warm_workers, prebuilt=prebuilt)
     url = srv.url + (f"?{query}" if query else "")
     print(f"luxel view: {srv.source.name} at {url} (Ctrl-C to stop)", flush=True)
 

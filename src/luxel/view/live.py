@@ -41,12 +41,13 @@ MODELS: dict[str, list[str]] = {"ao": ["--model", "ao"], "di": ["--model", "di"]
 
 
 def store_for(path: str | os.PathLike[str], store: str | os.PathLike[str] | None = None,
-              read_options: dict | None = None):
+              read_options: dict | None = None, scene=None):
     """The store that particle file ``path`` is viewed and baked through (opened "r+").
 
     ``store`` defaults to the file's name with ``.zarr`` for its suffix, beside it. An
     existing store of the same scene is reopened (its bake resumes); one of another scene is
-    a BakeError naming it (nothing baked is touched).
+    a BakeError naming it (nothing baked is touched). ``scene``: the file already read
+    (with ``read_options``), so that it is not read twice.
     """
     from ..store import for_file
 
@@ -54,7 +55,7 @@ def store_for(path: str | os.PathLike[str], store: str | os.PathLike[str] | None
     out = Path(store) if store is not None else p.with_name(p.stem + ".zarr")
     if out.resolve() == p.resolve():
         out = p.with_name(p.name + ".zarr")
-    return for_file(p, out, read_options)
+    return for_file(p, out, read_options, scene=scene)
 
 
 def has_partial(store) -> bool:

@@ -97,9 +97,13 @@ class RemoteRenderer:
     #: Frames whose Renderers are kept (the current one and the one being switched to).
     KEEP = 2
 
-    def __init__(self, source: Source) -> None:
+    def __init__(self, source: Source, prebuilt: "dict[int, Any] | None" = None) -> None:
         self.source = source
+        #: frame -> a Future of (acceleration structure, bricks) built already (see
+        #: :func:`luxel.view.warmup.prebuild`), handed to that frame's Renderer.
+        self.prebuilt: dict[int, Any] = dict(prebuilt or {})
         self._lock = threading.Lock()
+        self._making = threading.Lock()
         self._renderers: dict[int, Any] = {}
         self._checked: set[tuple[int, str]] = set()  # (frame, rep) the source offers
         self._buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
@@ -113,12 +117,22 @@ class RemoteRenderer:
 
     def renderer(self, k: int):
         """The Renderer of frame ``k`` (made on first use; the :attr:`KEEP` latest kept)."""
+        with self._making:  # one Renderer per frame, whichever thread asks first
+            return self._renderer(k)
+
+    def _renderer(self, k: int):
         from ..rendering import Renderer
 
         r = self._renderers.pop(k, None)
         if r is None:
             data = self.source.store if self.source.store is not None else self.source.frame(k)
-            r = Renderer(data, k if self.source.store is not None else 0)
+            acc = bricks = None
+            fut = self.prebuilt.pop(k, None)
+            if fut is not None:
+                with contextlib.suppress(Exception):  # failed: built again on first need
+                    acc, bricks = fut.result()
+            r = Renderer(data, k if self.source.store is not None else 0, accel=acc,
+                         bricks=bricks)
             self._checked = {c for c in self._checked if c[0] != k}
         self._renderers[k] = r  # most recent last
         while len(self._renderers) > self.KEEP:

@@ -63,6 +63,8 @@ VARIANTS = ("u8", "f32", "pca")
 _PREFIX = "luxel-warmup"
 
 NAMES = {"accel": "acceleration structure of frame 0", "encode": "image encoder",
+         "grid": "acceleration structure kernels", "bricks": "splatting brick kernels",
+         "ray-vis": "ray-cast visibility kernel", "ray-shade": "two-pass Phong shader",
          "ray-phong": "Phong + shadows kernels (ray-cast)",
          "splat-phong": "Phong + shadows kernels (splatting)"}
 for _v, _w in (("u8", "8-bit textures"), ("f32", "float textures"), ("pca", "PCA")):
@@ -114,7 +116,8 @@ class Steps:
         f = renderer.frame
         lo, hi = f.bounds()
         c = 0.5 * (np.asarray(lo, np.float64) + np.asarray(hi, np.float64))
-        rad = float(np.max(np.linalg.norm(f.positions - c, axis=1) + f.radii)) if len(f) else 1.0
+        # Half the box's diagonal: every sphere lies within it (no pass over the particles).
+        rad = max(0.5 * float(np.linalg.norm(np.asarray(hi) - np.asarray(lo))), 1e-6)
         from ..rendering import Camera
 
         eye = c + rad * 3.0 * np.array([-0.55, 0.7, 0.45])
@@ -123,9 +126,36 @@ class Steps:
 
     def run(self, key: str) -> None:
         """Run step ``key``."""
-        if key == "accel":
-            self.r.accel  # noqa: B018 - built (and kept by the Renderer) as a side effect
-            self.r.bricks  # noqa: B018
+        if key == "grid":  # a worker: the grid's build kernels
+            from .. import accel as _accel
+
+            _accel.build(self.r.frame, kind="grid")
+        elif key == "bricks":  # a worker: the bricks' build kernels and the inside check
+            from ..rendering._bricks import build_bricks, eye_inside
+
+            f = self.r.frame
+            eye_inside(build_bricks(f.positions, f.radii), *self.camera.eye)
+        elif key == "accel":
+            # The bricks in a second thread while this one builds the acceleration
+            # structure (both kernels release the GIL): ~2x on the first frame's path.
+            failed: list[BaseException] = []
+
+            def bricks() -> None:
+                try:
+                    self.r.bricks  # noqa: B018 - built (and kept by the Renderer)
+                except BaseException as exc:  # noqa: BLE001 - raised in this thread below
+                    failed.append(exc)
+
+            t = threading.Thread(target=bricks, name="luxel-warmup-bricks", daemon=True)
+            t.start()
+            self.r.accel  # noqa: B018
+            t.join()
+            if failed:
+                raise failed[0]
+            # The renderer's inside-a-particle check, with the bricks' kernels.
+            from ..rendering._bricks import eye_inside
+
+            eye_inside(self.r.bricks, *self.camera.eye)
         elif key == "encode":
             encode_step()
         elif key in ("ray-phong", "splat-phong", "ray-vis", "ray-shade"):
@@ -188,6 +218,45 @@ def synthetic_frame():
     return Frame(pos, np.ones(len(pos), np.float32))
 
 
+def synthetic_accel(frame, kind: str = "grid"):
+    """An acceleration structure of ``frame`` built in NumPy, with the field types of
+    :func:`luxel.accel.build`'s: one grid cell (or one BVH leaf) holding every sphere. A
+    worker's render steps use it, so that they compile none of the build kernels (the
+    ``grid`` step's; BVH: the server's)."""
+    from ..accel import BVHAccel, GridAccel
+
+    c, r = frame.positions, frame.radii
+    n = len(r)
+    lo = (c.astype(np.float64) - r[:, None]).min(axis=0) - 1e-3
+    hi = (c.astype(np.float64) + r[:, None]).max(axis=0) + 1e-3
+    items = np.arange(n, dtype=np.int32)
+    if kind == "bvh":
+        return BVHAccel(c, r, lo[None].astype(np.float32), hi[None].astype(np.float32),
+                        np.zeros(1, np.int32), np.full(1, n, np.int32), items)
+    spheres = np.ascontiguousarray(np.concatenate([c, r[:, None]], axis=1), np.float32)
+    return GridAccel(c, r, lo, np.full(3, float(np.max(hi - lo))), np.ones(3, np.int64),
+                     np.array([0, n], np.int64), items, spheres)
+
+
+def synthetic_bricks(frame):
+    """The splatting bricks of ``frame`` built in NumPy (field types of
+    ``build_bricks``'): one brick holding every sphere, sorted by octant."""
+    from ..rendering._bricks import Bricks
+
+    c, r = frame.positions, frame.radii
+    lo = c.min(axis=0).astype(np.float64)
+    h = max(float(np.max(c.max(axis=0) - lo)), 1e-6) * (1 + 1e-6)
+    octant = ((c - lo) / h >= 0.5).astype(np.int64) @ np.array([1, 2, 4])
+    order = np.argsort(octant, kind="stable")
+    sub = np.zeros(9, np.int64)
+    np.cumsum(np.bincount(octant, minlength=8), out=sub[1:])
+    spheres = np.ascontiguousarray(np.concatenate([c, r[:, None]], axis=1)[order], np.float32)
+    c64, r64 = c.astype(np.float64), r.astype(np.float64)[:, None]
+    return Bricks(lo, np.full(3, h), np.ones(3, np.int64), np.array([0, len(r)], np.int64),
+                  sub, spheres, order.astype(np.int32), (c64 - r64).min(axis=0)[None],
+                  (c64 + r64).max(axis=0)[None], np.array([float(r.max())]))
+
+
 #: What a worker's step skips (its kernels are another step's): the ray-cast visibility
 #: pass (an empty image instead) or the two-pass Phong shader (nothing drawn).
 _SKIP = {"ray-vis": ("shadings", "phong_kernel"), "ray-shade": ("renderer", "visibility_kernel")}
@@ -198,15 +267,12 @@ def _skipping(key: str) -> Iterator[None]:
     """In a worker: the kernel another step compiles replaced by a stand-in for step
     ``key``, so that the two halves of ray-phong compile on two cores at once, and a
     ray-plt step compiles only its shader."""
-    what = _SKIP.get(key) or (("renderer", "visibility_kernel") if key.startswith("ray-plt-")
-                              else None)
-    if what is None:
-        yield
-        return
     import importlib
 
-    mod = importlib.import_module(f"luxel.rendering.{what[0]}")
-    old = getattr(mod, what[1], None)
+    what = _SKIP.get(key) or (("renderer", "visibility_kernel") if key.startswith("ray-plt-")
+                              else None)
+    # Every render step: the renderer's eye-inside-a-particle check is the bricks step's.
+    swaps = [("renderer", "eye_inside")] + ([what] if what is not None else [])
 
     def empty_visibility(acc, raster, bands, band, hits, depth):
         hits.fill(-1)
@@ -215,13 +281,21 @@ def _skipping(key: str) -> Iterator[None]:
     def no_shading(*args):
         pass
 
-    if old is not None:
-        setattr(mod, what[1], empty_visibility if what[1] == "visibility_kernel" else no_shading)
+    def outside(*args):
+        return -1
+
+    stand_in = {"visibility_kernel": empty_visibility, "eye_inside": outside}
+    saved = []
+    for m, name in swaps:
+        mod = importlib.import_module(f"luxel.rendering.{m}")
+        if hasattr(mod, name):
+            saved.append((mod, name, getattr(mod, name)))
+            setattr(mod, name, stand_in.get(name, no_shading))
     try:
         yield
     finally:
-        if old is not None:
-            setattr(mod, what[1], old)
+        for mod, name, old in saved:
+            setattr(mod, name, old)
 
 
 def _locked(key: str):
@@ -254,40 +328,54 @@ def marked(key: str) -> bool:
     return d is not None and (d / key).exists()
 
 
+#: The worker steps of the first frame (Phong + shadows, ray-cast): the others (fused and
+#: PLT kernels) wait until the server has loaded these, so that they do not take the cores
+#: from the first frame's compiling.
+FIRST = frozenset({"accel", "grid", "bricks", "encode", "ray-vis", "ray-shade"})
+
+
 def worker_main(argv: list[str] | None = None) -> int:
     """``python -m luxel.view.warmup --steps K1,K2 [--accel grid|bvh|-]``: compile steps on
     the synthetic frame, printing ``luxel-warmup done KEY`` (or ``failed KEY: why``) after
-    each. ``--accel -`` reads the acceleration structure's kind from stdin when a step first
-    needs it (the server decides it on the real frame meanwhile)."""
+    each. ``--accel -``: the server answers on stdin, a line with the acceleration
+    structure's kind (read when a step first needs it: the server decides it on the real
+    frame meanwhile), then a line when the first frame's kernels are in; the steps not in
+    :data:`FIRST` wait for that second line (or the end of stdin)."""
     ap = argparse.ArgumentParser(prog="python -m luxel.view.warmup")
     ap.add_argument("--steps", required=True)
     ap.add_argument("--accel", default="grid")
     a = ap.parse_args(argv)
-    from .. import accel as _accel
     from ..rendering import Renderer
 
     frame = synthetic_frame()
     kind = a.accel
+    held = a.accel == "-"
     steps: Steps | None = None
     for key in a.steps.split(","):
-        if kind == "-" and key not in ("accel", "encode") and not marked(key):
-            # Wait for the server's answer before taking the step's lock: a worker waiting
-            # for a server that never answers (stopped, or an in-process server left
-            # running) must hold no lock, or every later warm-up of the step waits on it
-            # too (seen: a test run hung on ray-vis.lock). EOF (the server gone) -> grid.
+        # Wait for the server's answers before taking the step's lock: a worker waiting
+        # for a server that never answers (stopped, or an in-process server left running)
+        # must hold no lock, or every later warm-up of the step waits on it too (seen: a
+        # test run hung on ray-vis.lock). EOF (the server gone) -> grid, go on.
+        if kind == "-" and key not in ("accel", "grid", "bricks", "encode") and not marked(key):
             kind = sys.stdin.readline().strip() or "grid"
+        if held and key not in FIRST and not marked(key):
+            sys.stdin.readline()
+            held = False
         fh = _locked(key)
         try:
             if not marked(key):
-                if key == "accel":  # the grid's and the bricks' kernels (any kind starts so)
-                    Steps(Renderer(frame, accel=_accel.build(frame, kind="grid"))).run(key)
+                if key in ("accel", "grid", "bricks"):  # the build kernels (any kind starts so)
+                    own = Steps(Renderer(frame, accel=synthetic_accel(frame),
+                                         bricks=synthetic_bricks(frame)))
+                    for k in ("grid", "bricks") if key == "accel" else (key,):
+                        own.run(k)
                 elif key == "encode":
                     encode_step()
                 else:
                     if steps is None:
-                        if kind == "-":
-                            kind = sys.stdin.readline().strip() or "grid"
-                        steps = Steps(Renderer(frame, accel=_accel.build(frame, kind=kind)))
+                        # Built in NumPy: this worker compiles no other step's kernels.
+                        steps = Steps(Renderer(frame, accel=synthetic_accel(frame, kind),
+                                               bricks=synthetic_bricks(frame)))
                     with _skipping(key):
                         steps.run(key)
                 _mark(key)
@@ -301,14 +389,16 @@ def worker_main(argv: list[str] | None = None) -> int:
 
 
 def split(todo: list[str]) -> tuple[list[str], list[str]]:
-    """The steps ``todo`` as two workers' lists: ray-phong in two halves (visibility,
-    shader), one per worker, so that both cores compile the first frame's kernels; then
-    the fused Phong on the first, the PLT shaders and their fused kernels on the second."""
-    halves = "ray-phong" in todo
-    a = [k for k in ("accel", "ray-vis", "splat-phong")
-         if (k in todo or (k == "ray-vis" and halves)) and not marked(k)]
-    b = [k for k in ("encode", "ray-shade")
-         if (k in todo or (k == "ray-shade" and halves)) and not marked(k)]
+    """The steps ``todo`` as two workers' lists, the first frame's kernels (ray-cast
+    Phong + shadows) halved between them so that both finish together: the grid and the
+    ray-cast visibility on the first, the encoder, the bricks and the two-pass shader on the
+    second; then (after the first frame, see :data:`FIRST`) the fused Phong on the first,
+    the PLT shaders and their fused kernels on the second."""
+    halves, acc = "ray-phong" in todo, "accel" in todo
+    a = [k for k, want in (("grid", acc), ("ray-vis", halves),
+                           ("splat-phong", "splat-phong" in todo)) if want and not marked(k)]
+    b = [k for k, want in (("encode", "encode" in todo), ("bricks", acc), ("ray-shade", halves))
+         if want and not marked(k)]
     return a, b + [k for k in todo if "-plt-" in k and not marked(k)]
 
 
@@ -342,6 +432,42 @@ def prestart(texture_variants: tuple[str, ...] = ()) -> list[tuple[subprocess.Po
     todo += [f"{h}-plt-{v}" for v in texture_variants for h in ("ray", "splat")]
     return [(spawn(steps), steps) for steps in split([k for k in todo if not marked(k)])
             if steps]
+
+
+def prebuild(frame):
+    """Start building ``frame``'s acceleration structure and splatting bricks in threads
+    (their kernels release the GIL) when their kernels are cached: a warm start's first
+    frame then does not wait for them (``luxel view`` calls it as soon as the file is read,
+    so they are built while the store is made and the server starts). Returns a Future of
+    (accel, bricks) for :class:`~luxel.view.remote.RemoteRenderer` (``prebuilt=``), or None
+    on a cold start (then the kernels compile in a worker, not here)."""
+    if not marked("accel"):
+        return None
+    from concurrent.futures import Future
+
+    fut: Future = Future()
+
+    def build() -> None:
+        from .. import accel as _accel
+        from ..rendering._bricks import build_bricks
+
+        out: dict[str, Any] = {}
+
+        def bricks() -> None:
+            with contextlib.suppress(Exception):  # missing: the Renderer builds them
+                out["bricks"] = build_bricks(frame.positions, frame.radii)
+
+        try:
+            t = threading.Thread(target=bricks, name="luxel-prebuild-bricks", daemon=True)
+            t.start()
+            acc = _accel.build(frame)
+            t.join()
+            fut.set_result((acc, out.get("bricks")))
+        except BaseException as exc:  # noqa: BLE001 - the Renderer builds it again
+            fut.set_exception(exc)
+
+    threading.Thread(target=build, name="luxel-prebuild", daemon=True).start()
+    return fut
 
 
 # --------------------------------------------------------------------------- the server side
@@ -387,6 +513,8 @@ class Warmup:
         self._groups: list[str] = []
         self._planned = False
         self._more: set[str] = set()  # groups added after the plan, being warmed up
+        self._kind: str | None = None  # frame 0's acceleration structure, once built
+        self._released = False  # the workers were told to go on past the first frame
 
     # -- plan ---------------------------------------------------------------------------
     def _variants(self) -> list[str]:
@@ -456,6 +584,7 @@ class Warmup:
         except Exception as exc:  # noqa: BLE001 - the page shows why; frames still try
             self._error = f"{self._step}: {type(exc).__name__}: {exc}"
         finally:
+            self._release()  # a worker must never wait on a warm-up that is over
             self._step = "ready" if self._error is None else "failed"
             with self._cond:
                 self.first.set()
@@ -482,7 +611,8 @@ class Warmup:
         # the PLT shaders and their fused kernels on the other.
         pending: set[str] = set(self._started)  # the prestarted workers' steps
         todo = [k for k in plan if not marked(k) and k not in pending
-                and not (k == "ray-phong" and {"ray-vis", "ray-shade"} <= pending)]
+                and not (k == "ray-phong" and {"ray-vis", "ray-shade"} <= pending)
+                and not (k == "accel" and {"grid", "bricks"} <= pending)]
         if self.workers and todo:
             for steps in split(todo):
                 steps = [k for k in steps if k not in pending]
@@ -499,26 +629,28 @@ class Warmup:
                 else:
                     pending.discard(key)
 
-        # The real frame's accel and bricks: their kernels from worker a (its first step,
-        # under the same lock: never compiled twice), the work here.
-        wait_for({"accel"})
-        fh = _locked("accel")
+        # The real frame's accel and bricks: their kernels from the workers' first steps
+        # (under the same locks: never compiled twice), the work here.
+        wait_for({"grid", "bricks"})
+        fhs = [_locked("grid"), _locked("bricks")]
         try:
             self._do("accel")
         finally:
-            if fh is not None:
-                fh.close()
-        kind = "bvh" if type(r.accel).__name__ == "BVHAccel" else "grid"
+            for fh in fhs:
+                if fh is not None:
+                    fh.close()
+        self._kind = "bvh" if type(r.accel).__name__ == "BVHAccel" else "grid"
         for p in self._procs:
-            with contextlib.suppress(OSError, AttributeError, ValueError):
-                p.stdin.write(kind + "\n")  # type: ignore[union-attr]
-                p.stdin.close()  # type: ignore[union-attr]
+            self._tell(p, self._kind)
         # Then, in plan order, each step once the workers reported what it needs (at once
         # when they do not do it). A ray-cast PLT step also runs the real ray-cast
-        # visibility: after ray-phong.
+        # visibility: after ray-phong. Once the first frame's kernels are in, the workers
+        # go on with the rest (see FIRST).
         need = {"ray-phong": {"ray-vis", "ray-shade"}}
         waiting = [k for k in plan if k != "accel"]
         while waiting and not self._stopped:
+            if not ({"encode", "ray-phong"} & set(waiting)):
+                self._release()
             runnable = [k for k in waiting if not (need.get(k, {k}) & pending)
                         and not (k.startswith("ray-plt") and "ray-phong" in waiting)]
             if runnable:
@@ -587,7 +719,27 @@ class Warmup:
     def _spawn(self, steps: list[str]) -> subprocess.Popen:
         p = spawn(steps)
         self._procs.append(p)
+        if self._kind is not None:  # a later worker (_extend): told everything at once
+            self._tell(p, self._kind)
+            self._tell(p, "go", close=True)
         return p
+
+    @staticmethod
+    def _tell(p: subprocess.Popen, line: str, close: bool = False) -> None:
+        """A line to worker ``p``'s stdin (see :func:`worker_main`); ``close``: the last."""
+        with contextlib.suppress(OSError, AttributeError, ValueError):
+            p.stdin.write(line + "\n")  # type: ignore[union-attr]
+            p.stdin.flush()  # type: ignore[union-attr]
+            if close:
+                p.stdin.close()  # type: ignore[union-attr]
+
+    def _release(self) -> None:
+        """The first frame's kernels are in (or will not be): the workers go on."""
+        if self._released:
+            return
+        self._released = True
+        for p in self._procs:
+            self._tell(p, "go", close=True)
 
     def _do(self, key: str) -> None:
         self._step = NAMES.get(key, key)

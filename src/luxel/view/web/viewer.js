@@ -145,11 +145,15 @@ function worldLight(cam) {
   return norm(add(add(scale(right, LIGHT[0]), scale(up, LIGHT[1])), scale(fwd, -LIGHT[2])));
 }
 
-// While the server compiles its kernels (a first start: a minute), a browser with any WebGL
-// draws the picture itself, even in software, so the canvas is never blank; the server's
-// frames replace it when they come. Not on a warm start (the server is ready in ~2 s, and a
-// software-GL frame of a large set would only delay it).
-const previewing = () => S.render === 'server' && !warm.first && !!gl && warm.seconds > 2.5;
+// While the server compiles its kernels (a first start: seconds), a browser with WebGL
+// draws the picture itself, so the canvas is never blank; the server's frames replace it
+// when they come. Not on a warm start (the server is ready in ~2 s), and in a software
+// rasteriser only for small sets: there a picture of 0.5M particles costs ~10 s of CPU
+// (llvmpipe, 2 cores, measured), taken from the server compiling on the same machine, which
+// it would delay by seconds; the wait notice says what the server is doing instead.
+const PREVIEW_SOFTWARE_MAX = 50000;
+const previewing = () => S.render === 'server' && !warm.first && !!gl && warm.seconds > 2.5
+  && (!gl.software || S.info.frames[S.frame].n <= PREVIEW_SOFTWARE_MAX);
 
 function drawNow() {
   // The server draws from its own copy of the data: its first frame need not wait for the
