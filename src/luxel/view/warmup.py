@@ -430,8 +430,12 @@ def prestart(texture_variants: tuple[str, ...] = ()) -> list[tuple[subprocess.Po
         return []
     todo = ["accel", "encode", "ray-phong", "splat-phong"]
     todo += [f"{h}-plt-{v}" for v in texture_variants for h in ("ray", "splat")]
-    return [(spawn(steps), steps) for steps in split([k for k in todo if not marked(k)])
-            if steps]
+    todo = [k for k in todo if not marked(k)]
+    if not set(todo) & {"accel", "encode", "ray-phong"}:
+        # The first frame's kernels are cached: no worker would shorten this start, and two
+        # starting would take the cores from it (the warm-up starts them after the frame).
+        return []
+    return [(spawn(steps), steps) for steps in split(todo) if steps]
 
 
 def prebuild(frame):
@@ -613,12 +617,19 @@ class Warmup:
         todo = [k for k in plan if not marked(k) and k not in pending
                 and not (k == "ray-phong" and {"ray-vis", "ray-shade"} <= pending)
                 and not (k == "accel" and {"grid", "bricks"} <= pending)]
-        if self.workers and todo:
+        def spawn_todo() -> None:
             for steps in split(todo):
                 steps = [k for k in steps if k not in pending]
                 if steps:
                     self._spawn(steps)
                     pending.update(steps)
+
+        # Nothing of the first frame to compile (its kernels cached, the fused ones not):
+        # the workers start once it can be drawn, not beside it.
+        later = (self.workers and bool(todo) and not self._procs
+                 and not set(todo) & {"accel", "encode", "ray-phong"})
+        if self.workers and todo and not later:
+            spawn_todo()
         reports = self._reports(self._procs) if pending else iter(())
 
         def wait_for(keys: set[str]) -> None:
@@ -651,6 +662,10 @@ class Warmup:
         while waiting and not self._stopped:
             if not ({"encode", "ray-phong"} & set(waiting)):
                 self._release()
+                if later:
+                    later = False
+                    spawn_todo()
+                    reports = self._reports(self._procs) if pending else iter(())
             runnable = [k for k in waiting if not (need.get(k, {k}) & pending)
                         and not (k.startswith("ray-plt") and "ray-phong" in waiting)]
             if runnable:
