@@ -119,6 +119,22 @@ def one(file: Path | None, cache: Path, size: str, keep_store: bool, extra: list
                                        timeout=600_000, polling=50)
                 t_server = page.evaluate("window.luxel.firstServerFrame()") / 1e3
             cpu = cpu_seconds(os.getpid())  # by the first frame (the server's, if any)
+            # The page's own path: when its document, modules and /api/info had arrived,
+            # and when it asked the server for its first frame (seconds from the start).
+            page_t = page.evaluate("""() => {
+                const o = performance.timeOrigin, t = {};
+                const nav = performance.getEntriesByType('navigation')[0];
+                if (nav) t.document = o + nav.responseEnd;
+                for (const e of performance.getEntriesByType('resource')) {
+                  const k = e.name.includes('api/info') ? 'info'
+                    : e.name.endsWith('viewer.js') ? 'viewer.js' : null;
+                  if (k && !(k in t)) t[k] = o + e.responseEnd;
+                }
+                const q = window.luxel.firstRequest ? window.luxel.firstRequest() : null;
+                if (q) t.request = q;
+                return t;
+            }""")
+            page_t = {k: round(v / 1e3 - t0, 2) for k, v in page_t.items()}
             if until_ready:  # every kernel compiled: the next start is warm for all of them
                 page.wait_for_function("window.luxel.status().warmup.ready === true",
                                        timeout=600_000, polling=200)
@@ -143,6 +159,7 @@ def one(file: Path | None, cache: Path, size: str, keep_store: bool, extra: list
     return {"url_s": round(t_url - t0, 2), "first_frame_s": round(t_first - t0, 2),
             "first_server_frame_s": None if t_server is None else round(t_server - t0, 2),
             "server_ready_s": ready, "render": render, "first_chunk_s": chunk, "cpu_s": cpu,
+            "page_s": page_t,
             "warmup": {k: warm.get(k) for k in ("steps", "compiled", "seconds")}}
 
 

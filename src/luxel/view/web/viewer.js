@@ -35,6 +35,7 @@ let warm = { ready: false }, bake = null;     // the server's /api/status (see p
 let autoMode = false;                         // the lighting was not chosen: follow the bake
 let firstFrame = null;                        // epoch ms of the first frame shown (benchmarks)
 let firstServerFrame = null;                  // ... and of the first frame from the server
+let firstRequest = null;                      // ... and of the first request for one
 let notice = '';   // a lasting message (why this back end), shown when no progress is
 const status = (msg, error = false) => { $('status').textContent = msg || notice; $('status').className = error ? 'error' : ''; };
 
@@ -204,7 +205,10 @@ function remoteView() {
     height: Math.max(16, Math.round(canvas.height * f)),
     color_by: spec.by, cmap: S.cmap, format: params.get('format') || 'jpeg' };
 }
-function requestRemote() { remote.request(remoteView()); }
+function requestRemote() {
+  if (firstRequest === null) firstRequest = performance.timeOrigin + performance.now();
+  remote.request(remoteView());
+}
 
 // ---- loading a frame / textures ----------------------------------------------------------
 let generation = 0;
@@ -614,6 +618,7 @@ window.luxel = {
   // Epoch ms of the first frame shown (null before); the server's last /api/status.
   firstFrame: () => firstFrame,
   firstServerFrame: () => firstServerFrame,
+  firstRequest: () => firstRequest,
   status: () => ({ warmup: warm, bake }),
   // Set state fields ({mode, rep, frame, colorBy, cmap, camera: {eye, target, up, fov}, render}),
   // load what they need and draw; resolves once drawn (server mode: once the frame arrived).
