@@ -35,6 +35,7 @@ let warm = { ready: false }, bake = null;     // the server's /api/status (see p
 let autoMode = false;                         // the lighting was not chosen: follow the bake
 let firstFrame = null;                        // epoch ms of the first frame shown (benchmarks)
 let firstServerFrame = null;                  // ... and of the first frame from the server
+let firstRequest = null;                      // ... and of the first request for one
 let notice = '';   // a lasting message (why this back end), shown when no progress is
 const status = (msg, error = false) => { $('status').textContent = msg || notice; $('status').className = error ? 'error' : ''; };
 
@@ -145,11 +146,15 @@ function worldLight(cam) {
   return norm(add(add(scale(right, LIGHT[0]), scale(up, LIGHT[1])), scale(fwd, -LIGHT[2])));
 }
 
-// While the server compiles its kernels (a first start: a minute), a browser with any WebGL
-// draws the picture itself, even in software, so the canvas is never blank; the server's
-// frames replace it when they come. Not on a warm start (the server is ready in ~2 s, and a
-// software-GL frame of a large set would only delay it).
-const previewing = () => S.render === 'server' && !warm.first && !!gl && warm.seconds > 2.5;
+// While the server compiles its kernels (a first start: seconds), a browser with WebGL
+// draws the picture itself, so the canvas is never blank; the server's frames replace it
+// when they come. Not on a warm start (the server is ready in ~2 s), and in a software
+// rasteriser only for small sets: there a picture of 0.5M particles costs ~10 s of CPU
+// (llvmpipe, 2 cores, measured), taken from the server compiling on the same machine, which
+// it would delay by seconds; the wait notice says what the server is doing instead.
+const PREVIEW_SOFTWARE_MAX = 50000;
+const previewing = () => S.render === 'server' && !warm.first && !!gl && warm.seconds > 2.5
+  && (!gl.software || S.info.frames[S.frame].n <= PREVIEW_SOFTWARE_MAX);
 
 function drawNow() {
   // The server draws from its own copy of the data: its first frame need not wait for the
@@ -200,7 +205,10 @@ function remoteView() {
     height: Math.max(16, Math.round(canvas.height * f)),
     color_by: spec.by, cmap: S.cmap, format: params.get('format') || 'jpeg' };
 }
-function requestRemote() { remote.request(remoteView()); }
+function requestRemote() {
+  if (firstRequest === null) firstRequest = performance.timeOrigin + performance.now();
+  remote.request(remoteView());
+}
 
 // ---- loading a frame / textures ----------------------------------------------------------
 let generation = 0;
@@ -610,6 +618,7 @@ window.luxel = {
   // Epoch ms of the first frame shown (null before); the server's last /api/status.
   firstFrame: () => firstFrame,
   firstServerFrame: () => firstServerFrame,
+  firstRequest: () => firstRequest,
   status: () => ({ warmup: warm, bake }),
   // Set state fields ({mode, rep, frame, colorBy, cmap, camera: {eye, target, up, fov}, render}),
   // load what they need and draw; resolves once drawn (server mode: once the frame arrived).
