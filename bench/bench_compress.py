@@ -3,16 +3,20 @@ the full set), PCA; prints a Markdown table and writes docs/compress_rd.png.
 
     python bench/bench_compress.py [--n 500000] [--textures PATH.npy] [--subset 20000]
     python bench/bench_compress.py --store OUT.zarr [--frame 0]
-    python bench/bench_compress.py --suite [NAMES] [--n 20000] [--subset 20000]
-    python bench/bench_compress.py --scale 100000,200000 --input dense-di-low
+    python bench/bench_compress.py --suite [NAMES | all] [--n 20000] [--out rows.jsonl]
+    python bench/bench_compress.py --table rows.jsonl
+    python bench/bench_compress.py --scale 100000,200000 --input dense-di-low [--profile]
 
 --suite: every target of issue 19 per input of luxel.compress.suite (real bakes of seeded
 scenes, cached under bench/.cache/suite): the exact PNN's time (<= 120 s at 20k; one run
 to the largest ratio gives the codebooks of all ratios, quantization.exact_ladder, and
 bounds the 4:1 run's time; --exact4 times 4:1 alone too), fast / exact MSE at each ratio
-(<= 1.05), fast VQ 4:1 time, PCA 8 time. --scale: fast VQ 4:1 and PCA 8
+(<= 1.05), fast VQ times (wall and CPU), PCA 8 time; with --out one JSON line per input
+is appended, so that the suite can run in several short holds of the benchmark lock, and
+--table prints the per-input table of such a file. --scale: fast VQ 4:1 and PCA 8
 of N all-distinct textures drawn from one input with N(0, 0.01) noise (suite.enlarge),
-each size in a fresh process (its peak RSS).
+each size in a fresh process (its peak RSS); --profile adds the CPU and wall time of the
+fast VQ's stages (partition, cell distances, cell PNNs) and the cells' sizes per level.
 
 Textures are luxel.compress.synthetic unless --textures gives an (N, res, res) float
 array of T values, or --store a luxel store with baked PLTs (Store.plts(frame): the T
@@ -48,24 +52,24 @@ SUITE_DEFAULT = ("dense-ao-default", "dense-di-low", "gaps-ao-low", "gas-di-low"
                  "overlap-di-low", "overlap-ao-default")
 
 
-def suite_bench(names, n, subset, ratios, exact4=False) -> None:
+def suite_bench(names, n, subset, ratios, exact4=False, out=None) -> None:
+    """One row per input: printed, and appended as a JSON line to ``out`` (so that the
+    suite can run in several short holds of the benchmark lock; --table prints them)."""
+    import json
+
     from luxel.compress import suite
     from luxel.compress.quantization import exact_ladder
 
     print(f"# bench_compress --suite: {machine()}; {get_threads()} threads; commit "
           f"{commit()}; {time.strftime('%Y-%m-%d %H:%M')}; load {os.getloadavg()[0]:.1f}\n",
           flush=True)
-    rows = []
-    hdr = (["input", "N", "black", "distinct", "exact ladder s", "(CPU s)"]
-           + (["exact 4:1 s"] if exact4 else [])
-           + [f"fast/exact {r:g}:1" for r in ratios] + ["fast 4:1 s", "PCA 8 s", "load"])
     for name in names:
         t0 = time.perf_counter()
         t = suite.cached(name, n)
         bake_s = time.perf_counter() - t0
         sub = t[np.random.default_rng(1).permutation(len(t))[:min(subset, len(t))]]
         f = sub.reshape(len(sub), -1)
-        black = (f == 0).all(1).mean()
+        black = float((f == 0).all(1).mean())
         distinct = len(np.unique(f, axis=0))
         ok = [r for r in ratios if round(len(sub) / r) <= distinct]
         l0 = os.getloadavg()[0]
@@ -75,32 +79,96 @@ def suite_bench(names, n, subset, ratios, exact4=False) -> None:
         lad = exact_ladder(sub, ok) if ok else []
         lad_cpu = time.process_time() - c0
         e4 = vq(sub, ratio=4) if (exact4 and 4 in ok) else None
-        q, f4 = {}, None
+        q, fs, fc = {}, {}, {}
         for r, e in zip(ok, lad):
+            c0 = time.process_time()
             fv = vq(sub, ratio=r, method="fast")
+            fc[r] = time.process_time() - c0
+            fs[r] = fv.metrics.encode_s
             q[r] = fv.metrics.mse / e.metrics.mse if e.metrics.mse > 0 else 1.0
-            if r == 4:
-                f4 = fv.metrics.encode_s
         p = pca(sub, k=8)
-        rows.append([name, len(sub), f"{black:.0%}", f"{distinct / len(sub):.0%}",
-                     f"{lad[0].metrics.encode_s:.1f}" if lad else "-",
-                     f"{lad_cpu:.1f}" if lad else "-"]
-                    + ([f"{e4.metrics.encode_s:.1f}" if e4 else "-"] if exact4 else [])
-                    + [f"{q[r]:.4f}" if r in q else "n/a" for r in ratios]
-                    + [f"{f4:.2f}" if f4 is not None else "-", f"{p.metrics.encode_s:.3f}",
-                       f"{l0:.1f}-{os.getloadavg()[0]:.1f}"])
-        print(f"  {name}: baked/read {bake_s:.1f} s; " + " | ".join(map(str, rows[-1])),
-              flush=True)
-    print()
+        rec = {"input": name, "N": len(sub), "black": black, "distinct": distinct / len(sub),
+               "exact_s": lad[0].metrics.encode_s if lad else None,
+               "exact_cpu_s": lad_cpu if lad else None,
+               "exact4_s": e4.metrics.encode_s if e4 else None,
+               "fast_over_exact": {f"{r:g}": q[r] for r in q},
+               "fast_s": {f"{r:g}": fs[r] for r in fs}, "fast_cpu_s": {f"{r:g}": fc[r] for r in fc},
+               "pca8_s": p.metrics.encode_s, "load": [l0, os.getloadavg()[0]],
+               "commit": commit(), "when": time.strftime("%Y-%m-%d %H:%M:%S"),
+               "bake_or_read_s": bake_s}
+        print(f"  {name}: " + json.dumps(rec), flush=True)
+        if out is not None:
+            with open(out, "a") as fh:
+                fh.write(json.dumps(rec) + "\n")
+
+
+def suite_table(path, ratios) -> None:
+    """The per-input tables of the JSON lines ``path`` (the last row of each input)."""
+    import json
+
+    recs = {}
+    for line in Path(path).read_text().splitlines():
+        if line.strip():
+            r = json.loads(line)
+            recs[r["input"]] = r
+    hdr = (["input", "N", "black", "distinct", "exact ladder s", "(CPU s)"]
+           + [f"fast/exact {r:g}:1" for r in ratios]
+           + ["fast 4:1 s", "(CPU s)", "fast all ratios CPU s", "PCA 8 s", "load", "commit"])
+    rows = []
+    worst = (0.0, "")
+    for name in sorted(recs):
+        r = recs[name]
+        qs = r["fast_over_exact"]
+        for k, v in qs.items():
+            if v > worst[0]:
+                worst = (v, f"{name} {k}:1")
+        rows.append([name, r["N"], f"{r['black']:.0%}", f"{r['distinct']:.0%}",
+                     f"{r['exact_s']:.1f}" if r["exact_s"] else "-",
+                     f"{r['exact_cpu_s']:.1f}" if r["exact_cpu_s"] else "-"]
+                    + [f"{qs[f'{x:g}']:.4f}" if f"{x:g}" in qs else "n/a" for x in ratios]
+                    + [f"{r['fast_s'].get('4', float('nan')):.1f}",
+                       f"{r['fast_cpu_s'].get('4', float('nan')):.1f}",
+                       f"{sum(r['fast_cpu_s'].values()):.1f}", f"{r['pca8_s']:.2f}",
+                       f"{r['load'][0]:.1f}-{r['load'][1]:.1f}", r["commit"]])
     print(table(hdr, rows))
+    ex = [r["exact_s"] for r in recs.values() if r["exact_s"]]
+    print(f"\n{len(recs)} inputs; worst fast/exact {worst[0]:.4f} ({worst[1]}); exact ladder "
+          f"wall {min(ex):.1f}-{max(ex):.1f} s, over 120 s: "
+          f"{sum(e > 120 for e in ex)}")
 
 
-def scale_one(name, n, base_n, cell=None) -> None:
+def _profiled():
+    """Wrap the fast VQ's stages (partition, cell distances, cell PNNs) with CPU/wall
+    timers by replacing the names in luxel.compress._cells; returns the totals dict."""
+    from luxel.compress import _cells
+
+    tot = {"partition": [0.0, 0.0], "distances": [0.0, 0.0], "pnn": [0.0, 0.0],
+           "cells": [], "levels": 0}
+
+    def wrap(key, fn):
+        def w(*a, **k):
+            t0, c0 = time.perf_counter(), time.process_time()
+            r = fn(*a, **k)
+            tot[key][0] += time.perf_counter() - t0
+            tot[key][1] += time.process_time() - c0
+            if key == "partition":
+                tot["levels"] += 1
+                tot["cells"].append((len(r), min(map(len, r)), max(map(len, r))))
+            return r
+        return w
+    _cells.partition = wrap("partition", _cells.partition)
+    _cells.tri_distances = wrap("distances", _cells.tri_distances)
+    _cells._batch_pnn = wrap("pnn", _cells._batch_pnn)
+    return tot
+
+
+def scale_one(name, n, base_n, cell=None, profile=False) -> None:
     import resource
 
     from luxel.compress import suite
 
     t = suite.enlarge(suite.cached(name, base_n), n, seed=2)
+    tot = _profiled() if profile else None
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     l0 = os.getloadavg()[0]
     t0, c0 = time.perf_counter(), time.process_time()
@@ -114,6 +182,11 @@ def scale_one(name, n, base_n, cell=None) -> None:
           f" s) psnr {f.metrics.psnr:.2f} pca8 {pca_s:.2f} s (psnr {p.metrics.psnr:.2f}) "
           f"input {t.nbytes / 2**20:.0f} MiB peak_rss {rss:.0f} MiB (before {rss0:.0f}) "
           f"load {l0:.1f}-{os.getloadavg()[0]:.1f}", flush=True)
+    if tot is not None:
+        print("  PROFILE " + "; ".join(f"{k} {tot[k][0]:.1f} s wall {tot[k][1]:.1f} s CPU"
+                                       for k in ("partition", "distances", "pnn"))
+              + f"; levels {tot['levels']}; cells per level (count, min, max) {tot['cells']}",
+              flush=True)
 
 
 def main(argv=None) -> None:
@@ -122,8 +195,14 @@ def main(argv=None) -> None:
     ap.add_argument("--scale", default=None, help="sizes, e.g. 100000,200000,500000,1000000")
     ap.add_argument("--input", default="dense-di-low", help="suite input --scale draws from")
     ap.add_argument("--scale-one", type=int, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--out", type=Path, default=None,
+                    help="--suite: append one JSON line per input to this file")
+    ap.add_argument("--table", type=Path, default=None,
+                    help="print the per-input table of a --suite --out file")
     ap.add_argument("--exact4", action="store_true",
                     help="--suite: also time the exact 4:1 alone (the ladder bounds it)")
+    ap.add_argument("--profile", action="store_true",
+                    help="--scale: CPU and wall of the fast VQ's stages, cell sizes")
     ap.add_argument("--cell", type=int, default=None, help="fast VQ cell size (--scale)")
     ap.add_argument("--n", type=int, default=500_000, help="synthetic textures")
     ap.add_argument("--textures", type=Path, help="(N, res, res) .npy of T values")
@@ -136,13 +215,20 @@ def main(argv=None) -> None:
                     help="PNG of the curve (default docs/compress_rd.png for synthetic "
                          "textures, docs/compress_rd_baked.png otherwise)")
     a = ap.parse_args(argv)
+    if a.table is not None:
+        suite_table(a.table, [float(r) for r in (a.ratios or "2,4,8,16,32,64").split(",")])
+        return
     if a.suite is not None:
         n = a.n if a.n != 500_000 else 20_000
+        if a.suite == ["all"]:
+            from luxel.compress import suite
+            a.suite = suite.names()
         suite_bench(a.suite or SUITE_DEFAULT, n, a.subset,
-                    [float(r) for r in (a.ratios or "2,4,8,16,32,64").split(",")], a.exact4)
+                    [float(r) for r in (a.ratios or "2,4,8,16,32,64").split(",")], a.exact4,
+                    a.out)
         return
     if a.scale_one is not None:
-        scale_one(a.input, a.scale_one, 20_000, a.cell)
+        scale_one(a.input, a.scale_one, 20_000, a.cell, a.profile)
         return
     if a.scale is not None:
         import subprocess
@@ -150,7 +236,8 @@ def main(argv=None) -> None:
               f"{time.strftime('%Y-%m-%d %H:%M')}", flush=True)
         for n in [int(v) for v in a.scale.split(",")]:
             subprocess.run([sys.executable, __file__, "--scale-one", str(n), "--input",
-                            a.input] + (["--cell", str(a.cell)] if a.cell else []), check=True)
+                            a.input] + (["--cell", str(a.cell)] if a.cell else [])
+                           + (["--profile"] if a.profile else []), check=True)
         return
     if a.textures and a.store:
         ap.error("give --textures or --store, not both")

@@ -140,3 +140,26 @@ def test_tri_distances_condensed():
     for i, j in [(0, 1), (3, 69), (68, 69), (15, 16), (16, 15), (40, 2)]:
         assert _tri_get(T, 70, i, j) == pytest.approx(ref[i, j], rel=1e-9)
     assert len(T) == 70 * 69 // 2 and (T >= 0).all()
+
+
+def test_matrix_long_run_same_as_point_search():
+    # many merges (the live list is compacted several times, the next least cost comes
+    # from the update pass), weighted; then with exact duplicates (zero-cost ties, whose
+    # order rounding decides: the same costs and distortion)
+    rng = np.random.default_rng(10)
+    base = rng.random((700, 10)) * np.linspace(2, 0.2, 10)
+    w = rng.integers(1, 6, len(base)).astype(np.float64)
+    for kmin in (1, 77):
+        m1, c1 = pnn(base.copy(), w.copy(), kmin, parallel=False)
+        m2, c2 = pnn_matrix(base, w.copy(), kmin)
+        np.testing.assert_array_equal(m2, m1)
+        np.testing.assert_allclose(c2, c1, rtol=1e-9)
+    X = np.vstack([base[:500], base[rng.integers(0, 500, 200)]])
+    for kmin in (1, 77):
+        m1, c1 = pnn(X.copy(), w.copy(), kmin, parallel=False)
+        m2, c2 = pnn_matrix(X, w.copy(), kmin)
+        np.testing.assert_allclose(c2, c1, rtol=1e-9, atol=1e-12)
+        assert np.all(np.diff(c2) >= -1e-12 * np.abs(c2[1:]))
+        r = w.astype(int)
+        np.testing.assert_allclose(sse(X.repeat(r, 0), labels_from_merges(len(X), m2).repeat(r)),
+                                   c2.sum(), rtol=1e-9, atol=1e-12)

@@ -131,3 +131,15 @@ def test_cell_bounds(tex3k):
     for bad in (1, 16385, 2.5):
         with pytest.raises(CompressError, match="cell must be an integer in"):
             vq(tex3k[:50], ratio=4, method="fast", cell=bad)
+
+
+@pytest.mark.parametrize("N,cell", [(1000, 128), (4097, 4096), (12345, 1000), (300, 300)])
+def test_partition_equal_cells(N, cell):
+    # ceil(N / cell) cells of equal size (to one row) whatever N, every row in one cell
+    from luxel.compress._cells import partition
+    P = np.random.default_rng(N).normal(size=(N, 5)) * np.array([5, 3, 1, 0.5, 0.1])
+    cells = partition(P, cell)
+    sizes = [len(c) for c in cells]
+    assert len(cells) == -(-N // cell)
+    assert max(sizes) <= cell and max(sizes) - min(sizes) <= 1
+    np.testing.assert_array_equal(np.sort(np.concatenate(cells)), np.arange(N))

@@ -23,14 +23,20 @@ from ._pnn import _labels, tri_distances, tri_pnn
 
 
 def partition(P: np.ndarray, cell: int, iters: int = 6) -> list[np.ndarray]:
-    """Split the rows of ``P`` (N, p) float into cells of at most ``cell`` rows by
-    recursive median splits along each node's principal direction (power iteration).
-    Returns the row indices of each cell, each sorted."""
+    """Split the rows of ``P`` (N, p) float into ceil(N / cell) cells of equal size (to
+    one row) by recursive splits along each node's principal direction (power
+    iteration), each at the quantile of its share of cells. Returns the row indices of
+    each cell, each sorted.
+
+    Equal cells of about ``cell`` rows whatever N (issue 19): halving at the median made
+    cells of N / 2^ceil(log2(N / cell)) rows, between cell / 2 and cell depending on N,
+    and a cell's PNN costs O(size^2), so the cost per texture rose and fell with N
+    (3,125 rows per cell at 100k and 200k, 3,906 at 0.5M: the +38% CPU per texture)."""
     out: list[np.ndarray] = []
-    stack = [np.arange(len(P))]
+    stack = [(np.arange(len(P)), -(-len(P) // cell))]
     while stack:
-        idx = stack.pop()
-        if len(idx) <= cell:
+        idx, c = stack.pop()
+        if c <= 1:
             out.append(np.sort(idx))
             continue
         x = P[idx]
@@ -44,10 +50,11 @@ def partition(P: np.ndarray, cell: int, iters: int = 6) -> list[np.ndarray]:
                 break
             v /= nv
         proj = x @ v
-        h = len(idx) // 2
+        c1 = c // 2
+        h = (len(idx) * c1) // c
         part = np.argpartition(proj, h)
-        stack.append(idx[part[:h]])
-        stack.append(idx[part[h:]])
+        stack.append((idx[part[:h]], c1))
+        stack.append((idx[part[h:]], c - c1))
     return out
 
 

@@ -26,8 +26,10 @@ from ._rows import first_of_equal, row_hashes
 from .metrics import Metrics, measure
 from .principal import moments, principal_axes
 
-#: Default cell size of the fast method (textures per cell); measured in docs/compress.md.
-FAST_CELL = 4096
+#: Default cell size of the fast method (textures per cell, at most: the cells are
+#: ceil(U / cell) of equal size); measured in docs/compress.md (issue 19: 3072 with equal
+#: cells costs what 4096 with halved cells cost at 100k-200k, where those were 3,125).
+FAST_CELL = 3072
 #: Largest cell: its condensed distance matrix is MAX_CELL^2 / 2 float64 (1 GiB) per thread.
 MAX_CELL = 16384
 
@@ -183,7 +185,9 @@ def vq(textures: np.ndarray, size: int | None = None, ratio: float | None = None
         Stop merging before the MSE per texel (over all N) would exceed this; with
         size/ratio, whichever comes first (measured before codebook quantisation).
     cell : int
-        Cell size of the fast method (textures per cell, at most; 2 .. 16384).
+        Cell size of the fast method (textures per cell, at most; 2 .. 16384): the
+        distinct textures are split into ceil(U / cell) cells of equal size, so the cost
+        per texture does not depend on N.
     codebook : 'float32' | 'uint8'
         Storage of the codewords; uint8 is what a raw store keeps per texel (then a 4:1
         codebook is about 4:1 in bytes too).
