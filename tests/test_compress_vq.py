@@ -39,7 +39,7 @@ def test_zero_codeword_exact_on_black(tex3k):
 
 
 def test_fast_close_to_exact(tex3k):
-    # measured: 1.014 (4:1), 1.008 (16:1), 1.001 (64:1) with 6 cells of <= 512
+    # measured: 1.0048 (4:1), 1.0047 (16:1), 1.0015 (64:1) with 6 equal cells of <= 512
     for ratio in (4, 16, 64):
         e = vq(tex3k, ratio=ratio)
         f = vq(tex3k, ratio=ratio, method="fast", cell=512)  # 6 cells: boundaries matter
