@@ -29,7 +29,8 @@ def documented_paths() -> list[str]:
     texts = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
     found = set()
     for t in texts:
-        found |= set(re.findall(r"\bluxel(?:\.[A-Za-z_][A-Za-z_0-9]*)+", t.read_text()))
+        # Not the page's JavaScript object (`window.luxel.benchmark`, docs on the viewer).
+        found |= set(re.findall(r"(?<![.\w])luxel(?:\.[A-Za-z_][A-Za-z_0-9]*)+", t.read_text()))
     found |= set(re.findall(r"\bluxel(?:\.[A-Za-z_][A-Za-z_0-9]*)+", luxel.__doc__))
     # File names (luxel.toml) and prose ends ("luxel.") are not paths.
     return sorted(p for p in found if not OLD.search(p) and not p.endswith((".md", ".py", ".toml",
