@@ -76,3 +76,21 @@ def test_lazy_same_merges_as_eager(seed):
     m2, c2 = pnn(X.copy(), w.copy(), 7, lazy=False)
     np.testing.assert_array_equal(m1, m2)
     np.testing.assert_allclose(c1, c2, rtol=1e-12)
+
+
+def test_molecular_crystal_packs_whole_molecules_without_clashes():
+    """The suite's molecule input: whole 66-atom asymmetric units of 1YJP on its own cell,
+    the second by the P 1 21 1 screw axis; atoms of different units no closer than a
+    hydrogen bond (>= 2.4 A: the crystal's closest contacts are O...N/O bonds of ~2.5 A),
+    bonded atoms of one unit overlapping deeply (vdW radii 1.5-1.8 A, bonds ~1.2-1.5 A)."""
+    pytest.importorskip("MDAnalysis")
+    from scipy.spatial import cKDTree
+
+    f = suite.scene_frame("molecule", 3000)
+    p = np.asarray(f.positions, np.float64)
+    assert len(p) % 66 == 0 and 3000 <= len(p) < 3000 + 66
+    unit = np.arange(len(p)) // 66
+    pairs = cKDTree(p).query_pairs(2.4, output_type="ndarray")
+    assert np.all(unit[pairs[:, 0]] == unit[pairs[:, 1]])
+    assert len(pairs) > 50 * (len(p) // 66)  # bonded neighbours within each unit
+    np.testing.assert_array_equal(p, suite.scene_frame("molecule", 3000).positions)

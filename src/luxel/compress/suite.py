@@ -14,6 +14,11 @@ scene          what it is
 ``twosize``    a ``gas``-like mixture of radii 1 and 0.3 (half each)
 ``overlap``    a jittered simple-cubic block of unit spheres on a 1.8 lattice, so
                neighbours overlap (the bake suite's ``overlapping`` packing)
+``molecule``   a crystal of the bake suite's molecule (wwPDB 1YJP at element van der
+               Waals radii, Angstrom): its two molecules per cell (space group P 1 21 1)
+               tiled over the entry's own unit cell, cut to the whole asymmetric units
+               nearest the centre; bonded atoms overlap deeply (needs
+               ``luxel[mdanalysis]``)
 =============  ===================================================================
 
 models: ``ao`` (ambient occlusion), ``di`` (3-bounce diffuse interreflection, sky
@@ -33,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-SCENES = ("dense", "gaps", "gas", "clusters", "twosize", "overlap")
+SCENES = ("dense", "gaps", "gas", "clusters", "twosize", "overlap", "molecule")
 MODELS = ("ao", "di", "sun")
 SAMPLES = ("low", "default")
 LOW_SAMPLES = 4
@@ -90,7 +95,49 @@ def scene_frame(scene: str, n: int, seed: int = 0):
         side = np.cbrt((4 / 3) * math.pi * np.sum(r ** 3) / 0.15)
         p = rng.uniform(-side / 2, side / 2, size=(n, 3))
         return Frame(p, r, where=f"two sizes 1/0.3 n={n} seed={seed}")
+    if scene == "molecule":
+        return molecular_crystal(n)
     raise ValueError(f"unknown scene {scene!r}")
+
+
+#: 1YJP's unit cell (its mmCIF ``_cell``: Angstrom, degrees) and its P 1 21 1 copy (-x, y + 1/2, -z).
+CELL_1YJP = (21.937, 4.866, 23.477, 107.08)
+
+
+def molecular_crystal(n: int):
+    """About ``n`` atoms of the 1YJP crystal (:func:`luxel.scene.examples.molecule`, the
+    66-atom asymmetric unit at van der Waals radii): the unit cell (PDB's standard frame: a
+    along x, b along y, beta between a and c) holds the unit and its 2-fold screw copy
+    (-x, y + 1/2, -z in fractional coordinates); cells are tiled and the whole units whose
+    centroids lie nearest the centre kept until there are at least ``n`` atoms. No seed:
+    the crystal is what it is. Molecules of neighbouring cells pack at contact distance,
+    as in the real crystal; bonded atoms within one overlap deeply."""
+    from ..scene import Frame, examples as ex
+
+    f = ex.molecule()[0]
+    x = np.asarray(f.positions, np.float64)
+    r = np.asarray(f.radii, np.float64)
+    a, b, c, beta = CELL_1YJP
+    cb, sb = math.cos(math.radians(beta)), math.sin(math.radians(beta))
+    m = np.array([[a, 0.0, c * cb], [0.0, b, 0.0], [0.0, 0.0, c * sb]])  # columns a, b, c
+    frac = np.linalg.solve(m, x.T).T
+    units = [frac, frac * np.array([-1.0, 1.0, -1.0]) + np.array([0.0, 0.5, 0.0])]
+    cells = math.ceil(n / (2 * len(x))) * 2 + 8  # a margin for the cut to a ball
+    # about as many cells along each axis per length (b is 4.5x shorter than a and c)
+    k = max(1, math.ceil((cells * a * c / b**2) ** (1 / 3) * b / a))
+    ny = max(1, math.ceil(cells / (k * k)))
+    shifts = np.stack(np.meshgrid(np.arange(k), np.arange(ny), np.arange(k), indexing="ij"),
+                      axis=-1).reshape(-1, 3).astype(np.float64)
+    pos = np.concatenate([(u[None] + shifts[:, None]).reshape(-1, 3) for u in units]) @ m.T
+    per = len(x)
+    pos = pos.reshape(-1, per, 3)
+    cent = pos.mean(axis=1)
+    order = np.argsort(np.linalg.norm(cent - cent.mean(axis=0), axis=1), kind="stable")
+    keep = order[:math.ceil(n / per)]
+    p = pos[keep].reshape(-1, 3)
+    return Frame((p - p.mean(axis=0)).astype(np.float32),
+                 np.tile(r, len(keep)).astype(np.float32),
+                 where=f"1YJP crystal, {len(keep)} asymmetric units")
 
 
 def _model(model: str):
