@@ -64,21 +64,3 @@ def table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     lines += [fmt(r) for r in cells[1:]]
     return "\n".join(lines)
 
-
-def peak_rss_mb() -> float:
-    """This process's own peak resident set, MB (``VmHWM``).
-
-    Not ``getrusage().ru_maxrss``: Linux carries that across fork and exec, so a Dask worker
-    (spawned: fork + exec of the nanny) reports at least its parent's peak at the time it
-    was started (a worker started by a 2 GB process said 2075 MB having used 27 MB).
-    """
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    import resource
-
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

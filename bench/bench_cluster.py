@@ -51,8 +51,10 @@ def _noop(i: int) -> int:
 
 def _peak_rss_mb() -> float:
     # VmHWM, not ru_maxrss: Linux carries ru_maxrss across fork + exec, so a spawned Dask
-    # worker would report at least its parent's peak (see _common.peak_rss_mb). Self-contained
-    # because it runs on the workers (client.run), where bench/ is not importable.
+    # worker reports at least its parent's peak at the time it was started (measured: a child
+    # spawned by a 2 GB process said 2075 MB having used 27 MB). Self-contained, and copied in
+    # bench_cluster_compress.py / bench_cluster_series.py, because it runs on the workers
+    # (client.run pickles a __main__ function by value; bench/ is not importable there).
     with open("/proc/self/status") as f:
         for line in f:
             if line.startswith("VmHWM:"):

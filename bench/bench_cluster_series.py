@@ -40,7 +40,7 @@ from luxel.store import open as open_store  # noqa: E402
 
 def _peak_rss_mb() -> float:
     # VmHWM, not ru_maxrss: Linux carries ru_maxrss across fork + exec, so a spawned Dask
-    # worker would report at least its parent's peak (see _common.peak_rss_mb). Self-contained
+    # worker would report at least its parent's peak (see bench_cluster.py). Self-contained
     # because it runs on the workers (client.run), where bench/ is not importable.
     with open("/proc/self/status") as f:
         for line in f:
