@@ -188,7 +188,8 @@ def test_recipe_fields():
             Recipe(AmbientOcclusion(), **kw)
     with pytest.raises(BakeError, match="for ambient occlusion"):
         Recipe(DiffuseInterreflection(), counts="neighbours")
-    assert Recipe(DiffuseInterreflection()).params().keys().isdisjoint({"counts", "denoise"})
+    assert Recipe(DiffuseInterreflection(), samples=20).params().keys().isdisjoint(
+        {"counts", "denoise"})
     di = Recipe(DiffuseInterreflection(), denoise=0.5)
     assert di.params()["denoise"] == 0.5 and di.prepass().denoise == 0.0
 

@@ -10,6 +10,7 @@ import zarr
 from luxel.baking import (AmbientOcclusion, BakeError, DiffuseInterreflection, Recipe, Sun,
                         as_prepass, bake, bake_to_store, gather_chunk_textures, neighbours_for)
 from luxel import accel
+from luxel.baking.recipe import DEFAULT_DI_SAMPLING
 from luxel.scene import Frame, examples
 from luxel.store import StoreError, create
 from luxel.store import open as open_store
@@ -19,13 +20,15 @@ from tests.naive import clear_texels, gather_monte_carlo
 def test_params_record_the_estimator_and_both_sample_counts():
     f = examples.cube4()
     p = bake(f, DiffuseInterreflection(bounces=2), resolution=4, progress=False).params
-    assert (p["estimator"], p["samples"], p["prepass_samples"]) == ("gather", 20, 6)
+    s, pre, _, _ = DEFAULT_DI_SAMPLING["gather"]
+    assert (p["estimator"], p["samples"], p["prepass_samples"]) == ("gather", s, pre)
     p = bake(f, DiffuseInterreflection(bounces=2), resolution=4, samples=8, prepass_samples=3,
              progress=False).params
     assert (p["samples"], p["prepass_samples"]) == (8, 3)
     p = bake(f, DiffuseInterreflection(bounces=2), resolution=4, estimator="path",
              progress=False).params
-    assert p["estimator"] == "path" and p["samples"] == 40 and "prepass_samples" not in p
+    assert p["estimator"] == "path" and p["samples"] == DEFAULT_DI_SAMPLING["path"][0]
+    assert "prepass_samples" not in p
     p = bake(f, AmbientOcclusion(), resolution=4, progress=False).params
     assert "estimator" not in p and "prepass_samples" not in p
 

@@ -25,9 +25,13 @@ def test_defaults_are_resolved_when_made():
     assert (r.samples, r.counts, r.denoise) == (24, "neighbours", 0.5)
     assert Recipe(AmbientOcclusion(), samples=None, counts="uniform", denoise=0.0).samples == 36
     r = Recipe(DiffuseInterreflection(3))
-    assert (r.estimator, r.samples, r.prepass_samples, r.gathers) == ("gather", 20, 6, True)
+    assert (r.estimator, r.prepass_samples, r.samples, r.counts, r.denoise, r.gathers) == (
+        "gather", 4, 12, "overlaps", 1.0, True)
     r = Recipe(DiffuseInterreflection(3), estimator="path")
-    assert (r.samples, r.prepass_samples, r.gathers) == (40, None, False)
+    assert (r.samples, r.prepass_samples, r.counts, r.gathers) == (24, None, "overlaps", False)
+    # Any sampling field given: the plain estimator's counts (the defaults before session 9).
+    r = Recipe(DiffuseInterreflection(3), denoise=0.0)
+    assert (r.samples, r.prepass_samples, r.counts) == (20, 6, "uniform")
     r = Recipe(DiffuseInterreflection(0), estimator="gather")
     assert (r.estimator, r.samples, r.prepass_samples) == ("path", 36, None)
     # Equal when they bake the same bits.

@@ -228,7 +228,7 @@ def ao_chunk(acc, nb, start, stop, smp, max_distance, out, counts, lam, kappa):
 
 
 @pjit
-def di_chunk(acc, nb, start, stop, smp, light, out, rays, lam, kappa, scale):
+def di_chunk(acc, nb, start, stop, smp, light, out, rays, counts, lam, kappa, scale):
     """Diffuse interreflection textures of particles [start, stop) into ``out``
     (stop-start, h, w) float32 (``nb``: the frame's ``Neighbours``; ``smp``:
     :class:`Sampling`; ``light``: :class:`Light`).
@@ -238,18 +238,20 @@ def di_chunk(acc, nb, start, stop, smp, light, out, rays, lam, kappa, scale):
     ``sky_term`` (sky radiance / L_ref) times the path throughput; with ``sun_term`` > 0 the
     sun (unit direction ``sun``) is sampled at every vertex, adding sun_term * max(n.s, 0) * V.
     A sample inside another (overlapping) sphere is buried: left out, and the texels holding
-    such samples refitted (``_buried``, curvature weight ``lam``). ``rays`` (stop-start,) gets
-    the number of rays traced per particle. ``kappa``: the texel-space shrinkage (``_denoise``,
-    values up to ``scale``; 0: none).
+    such samples refitted (``_buried``). ``rays`` (stop-start,) gets the number of rays traced
+    per particle. Per particle (arrays of stop-start): ``counts`` int64, its samples per texel
+    (the first counts[p] points of its Sobol' set, so that a particle baked with S gets the
+    bits of a bake with S everywhere; ``smp.table`` has at least max(counts) rows); ``lam``
+    float64, the refit's curvature weight; ``kappa`` float64, the texel-space shrinkage
+    (``_denoise``, values up to ``scale``; 0: none).
     """
     nbs, nbi, ndx, ndy, ndz, nr = nb.start, nb.items, nb.dx, nb.dy, nb.dz, nb.r
     complete, reach = nb.complete, nb.reach
-    h, w, param, samples, seed, sampler, table = smp
+    h, w, param, _samples, seed, sampler, table = smp
     bounces, albedo, sky_term, sun, sun_term = light
     centers = acc.centers
     radii = acc.radii
     m = stop - start
-    mb = _m_bits(samples)
     sx, sy, sz = sun[0], sun[1], sun[2]
     inf = math.inf
     for pi in numba.prange(m):
@@ -260,7 +262,8 @@ def di_chunk(acc, nb, start, stop, smp, light, out, rays, lam, kappa, scale):
             rays[pi] = 0
             continue
         key = hash_key(seed, p, 0, 0)
-        pat = _pattern(table, key, samples, sampler, mb, w)
+        samples = counts[pi]
+        pat = _pattern(table, key, samples, sampler, _m_bits(samples), w)
         bdir = _bounce_dirs(key, samples, bounces)
         vals = np.empty((h, w, samples), np.float32)
         free = np.zeros((h, w), np.bool_)
@@ -355,14 +358,15 @@ def di_chunk(acc, nb, start, stop, smp, light, out, rays, lam, kappa, scale):
                         vis += 1
                 free[i, j] = vis < samples
                 _finish_texel(out, pi, i, j, total, vis, samples)
-        shrink(out[pi], free, samples, kappa, scale)
+        shrink(out[pi], free, samples, kappa[pi], scale)
         if nbur > 0:
-            fit_buried(pat[:, ::6], vals, h, w, param, lam, out[pi])
+            fit_buried(pat[:, ::6], vals, h, w, param, lam[pi], out[pi])
         rays[pi] = nrays
 
 
 @pjit
-def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays, lam, kappa, scale):
+def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays, counts, lam, kappa,
+                 scale):
     """B-bounce textures of particles [start, stop) from a (B-1)-bounce bake ``t_prev``.
 
     T_B(x) = direct(x) + albedo * E_w[T_{B-1}(y(x, w))]: per sample one nearest-hit ray from
@@ -372,19 +376,17 @@ def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays, lam, kappa
     parametrization. With ``sun_term`` > 0 a shadow ray from x adds sun_term * max(n.s, 0)
     when unblocked (the sun-lit part of later bounces is in ``t_prev``). A sample inside
     another (overlapping) sphere is buried: left out, and the texels holding such samples
-    refitted (``_buried``, curvature weight ``lam``). ``rays`` (stop-start,) gets the rays.
-    ``kappa``: the texel-space shrinkage (``_denoise``, values up to ``scale``; 0: none).
-    ``nb``, ``smp``, ``light``: as :func:`di_chunk` (``light.bounces`` is not used: the
-    bounces beyond the first are in ``t_prev``).
+    refitted (``_buried``). ``rays`` (stop-start,) gets the rays. ``nb``, ``smp``, ``light``,
+    ``counts``, ``lam``, ``kappa``, ``scale``: as :func:`di_chunk` (``light.bounces`` is not
+    used: the bounces beyond the first are in ``t_prev``).
     """
     nbs, nbi, ndx, ndy, ndz, nr = nb.start, nb.items, nb.dx, nb.dy, nb.dz, nb.r
     complete, reach = nb.complete, nb.reach
-    h, w, param, samples, seed, sampler, table = smp
+    h, w, param, _samples, seed, sampler, table = smp
     albedo, sky_term, sun, sun_term = light.albedo, light.sky_term, light.sun, light.sun_term
     centers = acc.centers
     radii = acc.radii
     m = stop - start
-    mb = _m_bits(samples)
     sx, sy, sz = sun[0], sun[1], sun[2]
     for pi in numba.prange(m):
         p = start + pi
@@ -393,7 +395,8 @@ def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays, lam, kappa
             out[pi] = 0.0
             rays[pi] = 0
             continue
-        pat = _pattern(table, hash_key(seed, p, 0, 0), samples, sampler, mb, w)
+        samples = counts[pi]
+        pat = _pattern(table, hash_key(seed, p, 0, 0), samples, sampler, _m_bits(samples), w)
         cx = np.float64(centers[p, 0])
         cy = np.float64(centers[p, 1])
         cz = np.float64(centers[p, 2])
@@ -463,7 +466,7 @@ def gather_chunk(acc, nb, start, stop, smp, light, t_prev, out, rays, lam, kappa
                     vis += 1
                 free[i, j] = vis < samples
                 _finish_texel(out, pi, i, j, total, vis, samples)
-        shrink(out[pi], free, samples, kappa, scale)
+        shrink(out[pi], free, samples, kappa[pi], scale)
         if nbur > 0:
-            fit_buried(pat[:, ::6], vals, h, w, param, lam, out[pi])
+            fit_buried(pat[:, ::6], vals, h, w, param, lam[pi], out[pi])
         rays[pi] = nrays

@@ -30,9 +30,10 @@ from .models import AmbientOcclusion, DiffuseInterreflection, Model
 from .recipe import Recipe
 
 __all__ = ["Chunk", "PARALLEL_CHUNK", "NEIGHBOUR_REACH", "Progress", "Sink", "as_prepass",
-           "bake_chunk", "bake_one", "chunk_textures", "enumerate_chunks", "fit_weight",
-           "gather_chunk_textures", "max_count", "neighbours_for", "overlapping",
-           "particle_counts", "particle_denoise", "recipe_chunk", "run_chunks"]
+           "bake_chunk", "bake_one", "chunk_textures", "di_particle_counts",
+           "enumerate_chunks", "fit_weight", "gather_chunk_textures", "max_count",
+           "neighbours_for", "overlapping", "particle_counts", "particle_denoise",
+           "recipe_chunk", "run_chunks"]
 
 #: A chunk: (index k, first particle, one past the last).
 Chunk = tuple[int, int, int]
@@ -110,8 +111,38 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
 
 
 def max_count(recipe: Recipe) -> int:
-    """The most samples per texel :func:`particle_counts` gives any particle."""
+    """The most samples per texel :func:`particle_counts` (:func:`di_particle_counts`) gives
+    any particle."""
+    if recipe.counts == "overlaps":
+        return -(-5 * recipe.samples // 3)
     return -(-7 * recipe.samples // 6) if recipe.counts == "neighbours" else recipe.samples
+
+
+def di_particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int,
+                       stop: int) -> tuple[np.ndarray, np.ndarray]:
+    """Diffuse interreflection: (samples per texel, shrinkage kappa) of particles [start,
+    stop), each (stop-start,), int64 and float64, by the recipe's ``counts`` rule (for the
+    gather's pre-pass, at its own count: ``Recipe.prepass``).
+
+    "uniform": every particle ``recipe.samples`` and ``recipe.denoise``. "overlaps": a
+    particle that overlaps a sphere of its neighbour list (:func:`overlapping`; every sphere
+    that overlaps it is in the list) takes ceil(5S/3) samples, unshrunk; any other S, shrunk
+    by ``recipe.denoise``. Measured on the quality suite (docs/baking.md): shrinking a partly
+    buried particle does little, because its texels near the intersection curves keep their
+    plain means, and it moved the pair off the bar (6 + 12, kappa 1: 1.28 x the bar), while
+    particles clear of every other sphere meet it with 4 + 12 shrunk. A pure function of
+    the scene and the recipe: deterministic, thread and chunk independent; the first
+    counts[p] points of the particle's Sobol' set are used, so before the shrinkage a
+    particle's bits are those of a plain bake at its count. Where no lists are built every
+    particle counts as clear of the others."""
+    s = recipe.samples
+    counts = np.full(stop - start, s, np.int64)
+    kappa = np.full(stop - start, float(recipe.denoise), np.float64)
+    if recipe.counts == "overlaps":
+        ov = overlapping(acc, nb, start, stop)
+        counts[ov] = -(-5 * s // 3)
+        kappa[ov] = 0.0
+    return counts, kappa
 
 
 def particle_denoise(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) -> np.ndarray:
@@ -183,6 +214,8 @@ def chunk_textures(acc, recipe: Recipe, start: int, stop: int, nb: Neighbours | 
         return out, int(nrays)
     rays = np.zeros(stop - start, np.int64)
     light = _light(model)
+    counts, kappa = di_particle_counts(acc, nb, recipe, start, stop)
+    lam = np.asarray(fit_weight(recipe, counts), np.float64)
     if recipe.gathers:
         if prev is None:
             raise BakeError("a recipe that gathers needs its pre-pass textures (prev)")
@@ -190,13 +223,12 @@ def chunk_textures(acc, recipe: Recipe, start: int, stop: int, nb: Neighbours | 
             raise BakeError(f"the pre-pass textures must be ({len(acc.radii)}, {res}, {res}) "
                             f"float32, got {prev.shape} {prev.dtype}")
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            gather_chunk(acc, nb, start, stop, smp, light, prev, out, rays,
-                         float(fit_weight(recipe, None)), float(recipe.denoise),
+            gather_chunk(acc, nb, start, stop, smp, light, prev, out, rays, counts, lam, kappa,
                          float(model.scale()))
     else:
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            di_chunk(acc, nb, start, stop, smp, light, out, rays, float(fit_weight(recipe, None)),
-                     float(recipe.denoise), float(model.scale()))
+            di_chunk(acc, nb, start, stop, smp, light, out, rays, counts, lam, kappa,
+                     float(model.scale()))
     return out, int(rays.sum())
 
 

@@ -22,7 +22,7 @@ from ..errors import BakeError
 from .models import AmbientOcclusion, DiffuseInterreflection, Model, model_from_dict
 
 __all__ = ["Recipe", "COUNT_RULES", "DEFAULT_COUNTS", "DEFAULT_DENOISE", "DEFAULT_SAMPLES",
-           "DEFAULT_PREPASS_SAMPLES", "ESTIMATORS", "SAMPLER_NAMES"]
+           "DEFAULT_DI_SAMPLING", "DEFAULT_PREPASS_SAMPLES", "ESTIMATORS", "SAMPLER_NAMES"]
 
 #: Samples per texel when ``samples=None`` (and ``prepass_samples=None``): the smallest
 #: counts whose RMSE against a high-sample reference is no worse than 49 independent
@@ -37,13 +37,24 @@ __all__ = ["Recipe", "COUNT_RULES", "DEFAULT_COUNTS", "DEFAULT_DENOISE", "DEFAUL
 #: later bounces are not stratified: 40 (the gas meets it by 1%).
 DEFAULT_SAMPLES = {"ao": 24, "ao-plain": 36, "di": 40, "di-gather": 20}
 DEFAULT_PREPASS_SAMPLES = 6
+#: Diffuse interreflection's default sampling (issue 17, session 9), when none of
+#: ``samples``, ``prepass_samples``, ``counts`` and ``denoise`` is given: per estimator
+#: (samples, pre-pass samples, counts rule, shrinkage kappa of the final pass). Under the
+#: "overlaps" rule a particle that overlaps a neighbour takes ceil(5S/3) samples in each pass
+#: unshrunk (gather 7 + 20, path 40: the plain counts, which the overlapping scenes need),
+#: any other S, shrunk (gather 4 + 12, path 24). A recipe that gives any of the four fields is
+#: the plain estimator at :data:`DEFAULT_SAMPLES` / :data:`DEFAULT_PREPASS_SAMPLES` for what
+#: it leaves out, as before this default existed.
+DEFAULT_DI_SAMPLING = {"gather": (12, 4, "overlaps", 1.0), "path": (24, None, "overlaps", 1.0)}
 ESTIMATORS = ("gather", "path")
 #: The samplers (the kernels' codes for them are in ``chunks.SAMPLERS``).
 SAMPLER_NAMES = ("sobol", "random")
 #: Rules for the samples per texel of each particle (``luxel.baking.chunks.particle_counts``):
-#: "uniform" (every particle ``samples``) or "neighbours" (fewer for particles with many
-#: spheres in their AO neighbour list: ambient occlusion only).
-COUNT_RULES = ("uniform", "neighbours")
+#: "uniform" (every particle ``samples``), "neighbours" (fewer for particles with many
+#: spheres in their AO neighbour list: ambient occlusion only) or "overlaps" (more, and no
+#: shrinkage, for particles that overlap a neighbour: diffuse interreflection only,
+#: ``luxel.baking.chunks.di_particle_counts``).
+COUNT_RULES = ("uniform", "neighbours", "overlaps")
 #: The default rule and shrinkage for ambient occlusion with ``samples=None``.
 DEFAULT_COUNTS = "neighbours"
 DEFAULT_DENOISE = 0.5
@@ -122,10 +133,16 @@ class Recipe:
                             f"got {self.parametrization!r}")
         if self.sampler not in SAMPLER_NAMES:
             raise BakeError(f"sampler must be one of {list(SAMPLER_NAMES)}, got {self.sampler!r}")
+        di_default = (isinstance(model, DiffuseInterreflection) and model.bounces > 0
+                      and self.samples is None and self.prepass_samples is None
+                      and self.counts is None and self.denoise is None)
         est, pre, default = self._sampling(model)
         counts, denoise = self._rule(model)
         if isinstance(model, AmbientOcclusion) and counts == "uniform" and denoise == 0.0:
             default = DEFAULT_SAMPLES["ao-plain"]
+        if di_default:
+            default, dpre, counts, denoise = DEFAULT_DI_SAMPLING[est]
+            pre = dpre if pre is not None else None
         samples = default if self.samples is None else _count("samples", self.samples)
         for name, v in (("resolution", int(res)), ("seed", int(seed)), ("samples", samples),
                         ("estimator", est), ("prepass_samples", pre), ("counts", counts),
@@ -144,10 +161,13 @@ class Recipe:
                 raise BakeError(f"denoise must be a number in 0..16, got {denoise!r}")
             denoise = float(denoise)
         if not isinstance(model, AmbientOcclusion):
-            if counts not in (None, "uniform"):
+            if counts == "neighbours":
                 raise BakeError("counts='neighbours' is for ambient occlusion (diffuse "
-                                "interreflection samples every particle alike)")
-            return "uniform", 0.0 if denoise is None else denoise
+                                "interreflection: 'uniform' or 'overlaps')")
+            return counts or "uniform", 0.0 if denoise is None else denoise
+        if counts == "overlaps":
+            raise BakeError("counts='overlaps' is for diffuse interreflection (ambient "
+                            "occlusion: 'uniform' or 'neighbours')")
         default = self.samples is None and counts is None and denoise is None
         if counts is None:
             counts = DEFAULT_COUNTS if default else "uniform"
@@ -200,8 +220,10 @@ class Recipe:
         m = self.model
         prev = DiffuseInterreflection(m.bounces - 1, m.albedo, m.sky, m.sun)  # type: ignore[union-attr]
         seed = int(hash_key(self.seed, 1, 0x50524550, 0)) & (2**63 - 1)
+        # The same count rule (by overlaps, at the pre-pass's own count), never shrunk (the
+        # final pass averages its lookups; shrinking the pre-pass measured no better).
         return Recipe(prev, self.resolution, self.prepass_samples, "path", None, seed,
-                      self.parametrization, self.sampler)
+                      self.parametrization, self.sampler, self.counts, 0.0)
 
     def params(self, version: bool = True) -> dict[str, Any]:
         """The bake's parameters as written into PLTs and stores (JSON-able, flat: the
