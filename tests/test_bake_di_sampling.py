@@ -23,7 +23,6 @@ from luxel.scene import Frame, examples
 from luxel.store import create
 from luxel.store import open as open_store
 
-from .naive import clear_texels
 
 DI = DiffuseInterreflection(2, 0.8)
 
@@ -37,7 +36,7 @@ def test_recipe_fields():
         assert (p["counts"], p["denoise"]) == (rule, kappa)
         assert Recipe.from_params(p) == r
     r = Recipe(DiffuseInterreflection(3))
-    assert (r.estimator, r.samples, r.prepass_samples) == ("gather", 12, 4)
+    assert (r.estimator, r.samples, r.prepass_samples) == ("gather", 13, 4)
     pre = r.prepass()
     assert (pre.samples, pre.counts, pre.denoise) == (4, "overlaps", 0.0)
     # The defaults of before this session, recorded without the fields: the plain estimator.
@@ -61,7 +60,7 @@ def test_count_rule_follows_the_overlaps():
     f = examples.gas(300, 0.15, seed=3)[0]
     acc = accel.build(f)
     nb = neighbours_for(acc, DI)
-    r = Recipe(DI, 8, 12, "path", counts="overlaps", denoise=1.0)
+    r = Recipe(DI, 8, 13, "path", counts="overlaps", denoise=1.0)
     counts, kappa = di_particle_counts(acc, nb, r, 0, len(f))
     c = np.asarray(f.positions, np.float64)
     rad = np.asarray(f.radii, np.float64)
@@ -69,28 +68,27 @@ def test_count_rule_follows_the_overlaps():
     np.fill_diagonal(d, np.inf)
     ov = (d < rad[:, None] + rad[None]).any(axis=1)
     assert 0 < ov.sum() < len(f)
-    np.testing.assert_array_equal(counts, np.where(ov, 20, 12))
+    np.testing.assert_array_equal(counts, np.where(ov, 20, 13))
     np.testing.assert_array_equal(kappa, np.where(ov, 0.0, 1.0))
     # A chunk's answer is its particles' answer.
     c2, k2 = di_particle_counts(acc, nb, r, 17, 130)
     np.testing.assert_array_equal(c2, counts[17:130])
+    np.testing.assert_array_equal(k2, kappa[17:130])
 
 
 def test_count_rule_bakes_the_bits_of_plain_bakes_at_its_counts():
+    # Unshrunk, each particle gets the bits of a plain bake at its count (the first points
+    # of the same Sobol' set; the refit of partly buried ones keeps the plain weight).
     f = examples.gas(120, 0.2, seed=5)[0]
     acc = accel.build(f)
     nb = neighbours_for(acc, DI)
-    r = Recipe(DI, 8, 6, "path", counts="overlaps", denoise=0.0, seed=2)
+    r = Recipe(DI, 8, 6, "path", seed=2, counts="overlaps", denoise=0.0)
     want = di_particle_counts(acc, nb, r, 0, len(f))[0]
     got = bake(f, r, progress=False).textures
-    # Texels clear of every other sphere (the refit of the others weighs its curvature by
-    # the count under a rule, by a constant in the plain estimator: chunks.fit_weight).
-    clear = np.stack([clear_texels(f.positions, f.radii, p, 8, 8) for p in range(len(f))])
-    for s in (6, 10):
+    assert set(want) == {6, 9}
+    for s in (6, 9):
         plain = bake(f, Recipe(DI, 8, s, "path", seed=2), progress=False).textures
-        sel = (want == s)[:, None, None] & clear
-        assert sel.sum() > 100
-        np.testing.assert_array_equal(got[sel], plain[sel])
+        np.testing.assert_array_equal(got[want == s], plain[want == s])
 
 
 @pytest.mark.parametrize("estimator", ["gather", "path"])

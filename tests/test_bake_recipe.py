@@ -26,9 +26,9 @@ def test_defaults_are_resolved_when_made():
     assert Recipe(AmbientOcclusion(), samples=None, counts="uniform", denoise=0.0).samples == 36
     r = Recipe(DiffuseInterreflection(3))
     assert (r.estimator, r.prepass_samples, r.samples, r.counts, r.denoise, r.gathers) == (
-        "gather", 4, 12, "overlaps", 1.0, True)
+        "gather", 4, 13, "overlaps", 1.0, True)
     r = Recipe(DiffuseInterreflection(3), estimator="path")
-    assert (r.samples, r.prepass_samples, r.counts, r.gathers) == (24, None, "overlaps", False)
+    assert (r.samples, r.prepass_samples, r.counts, r.gathers) == (27, None, "overlaps", False)
     # Any sampling field given: the plain estimator's counts (the defaults before session 9).
     r = Recipe(DiffuseInterreflection(3), denoise=0.0)
     assert (r.samples, r.prepass_samples, r.counts) == (20, 6, "uniform")

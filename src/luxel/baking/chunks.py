@@ -114,7 +114,7 @@ def max_count(recipe: Recipe) -> int:
     """The most samples per texel :func:`particle_counts` (:func:`di_particle_counts`) gives
     any particle."""
     if recipe.counts == "overlaps":
-        return -(-5 * recipe.samples // 3)
+        return -(-3 * recipe.samples // 2)
     return -(-7 * recipe.samples // 6) if recipe.counts == "neighbours" else recipe.samples
 
 
@@ -126,21 +126,24 @@ def di_particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int,
 
     "uniform": every particle ``recipe.samples`` and ``recipe.denoise``. "overlaps": a
     particle that overlaps a sphere of its neighbour list (:func:`overlapping`; every sphere
-    that overlaps it is in the list) takes ceil(5S/3) samples, unshrunk; any other S, shrunk
-    by ``recipe.denoise``. Measured on the quality suite (docs/baking.md): shrinking a partly
-    buried particle does little, because its texels near the intersection curves keep their
-    plain means, and it moved the pair off the bar (6 + 12, kappa 1: 1.28 x the bar), while
-    particles clear of every other sphere meet it with 4 + 12 shrunk. A pure function of
-    the scene and the recipe: deterministic, thread and chunk independent; the first
-    counts[p] points of the particle's Sobol' set are used, so before the shrinkage a
-    particle's bits are those of a plain bake at its count. Where no lists are built every
-    particle counts as clear of the others."""
+    that overlaps it is in the list) takes ceil(3S/2) samples, unshrunk (at the defaults
+    6 + 20 and 41: the plain counts of before, which the overlapping scenes need); any other
+    S, shrunk by ``recipe.denoise``. Measured on the quality suite (docs/baking.md): shrinking
+    a partly buried particle moved the pair off the bar (6 + 12 everywhere, kappa 1: 1.28 x
+    the bar; its texels next to the intersection curve keep their plain means, and the
+    sunlit side of a nearly isolated sphere is smoother than the shrinkage's noise model
+    assumes: 1.8-2.0 x with the sun), while particles clear of every other sphere meet it
+    with 4 + 13 (gather) or 27 (path) samples shrunk. A pure function of the scene and the
+    recipe: deterministic, thread and chunk independent; the first counts[p] points of the
+    particle's Sobol' set are used, so before the shrinkage a particle's bits are those of a
+    plain bake at its count. Where no lists are built every particle counts as clear of the
+    others."""
     s = recipe.samples
     counts = np.full(stop - start, s, np.int64)
     kappa = np.full(stop - start, float(recipe.denoise), np.float64)
     if recipe.counts == "overlaps":
         ov = overlapping(acc, nb, start, stop)
-        counts[ov] = -(-5 * s // 3)
+        counts[ov] = -(-3 * s // 2)
         kappa[ov] = 0.0
     return counts, kappa
 
@@ -215,7 +218,11 @@ def chunk_textures(acc, recipe: Recipe, start: int, stop: int, nb: Neighbours | 
     rays = np.zeros(stop - start, np.int64)
     light = _light(model)
     counts, kappa = di_particle_counts(acc, nb, recipe, start, stop)
-    lam = np.asarray(fit_weight(recipe, counts), np.float64)
+    # Under the "overlaps" rule the particles that hold buried samples are sampled at the
+    # plain estimator's counts, so their refit keeps its weight (measured on issue 13's
+    # references: the weight per sample made the pair's sunlit curve 0.011 dark).
+    lam = (np.full(stop - start, LAMBDA, np.float64) if recipe.counts == "overlaps"
+           else np.asarray(fit_weight(recipe, counts), np.float64))
     if recipe.gathers:
         if prev is None:
             raise BakeError("a recipe that gathers needs its pre-pass textures (prev)")

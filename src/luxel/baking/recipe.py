@@ -40,12 +40,12 @@ DEFAULT_PREPASS_SAMPLES = 6
 #: Diffuse interreflection's default sampling (issue 17, session 9), when none of
 #: ``samples``, ``prepass_samples``, ``counts`` and ``denoise`` is given: per estimator
 #: (samples, pre-pass samples, counts rule, shrinkage kappa of the final pass). Under the
-#: "overlaps" rule a particle that overlaps a neighbour takes ceil(5S/3) samples in each pass
-#: unshrunk (gather 7 + 20, path 40: the plain counts, which the overlapping scenes need),
-#: any other S, shrunk (gather 4 + 12, path 24). A recipe that gives any of the four fields is
-#: the plain estimator at :data:`DEFAULT_SAMPLES` / :data:`DEFAULT_PREPASS_SAMPLES` for what
-#: it leaves out, as before this default existed.
-DEFAULT_DI_SAMPLING = {"gather": (12, 4, "overlaps", 1.0), "path": (24, None, "overlaps", 1.0)}
+#: "overlaps" rule a particle that overlaps a neighbour takes ceil(3S/2) samples in each
+#: pass, unshrunk (gather 6 + 20, path 41: the plain counts, which the overlapping scenes
+#: need), any other S, shrunk (gather 4 + 13, path 27). A recipe that gives any of the four
+#: fields is the plain estimator at :data:`DEFAULT_SAMPLES` / :data:`DEFAULT_PREPASS_SAMPLES`
+#: for what it leaves out, as before this default existed.
+DEFAULT_DI_SAMPLING = {"gather": (13, 4, "overlaps", 1.0), "path": (27, None, "overlaps", 1.0)}
 ESTIMATORS = ("gather", "path")
 #: The samplers (the kernels' codes for them are in ``chunks.SAMPLERS``).
 SAMPLER_NAMES = ("sobol", "random")
@@ -77,7 +77,8 @@ class Recipe:
     model : AmbientOcclusion or DiffuseInterreflection
     resolution : texels per side (textures are resolution x resolution), 2..256
     samples : samples per texel; None: :data:`DEFAULT_SAMPLES` for the model and estimator
-        (for the gather, those of the final pass). Resolved when the recipe is made.
+        (for the gather, those of the final pass; diffuse interreflection's default sampling:
+        :data:`DEFAULT_DI_SAMPLING`). Resolved when the recipe is made.
     estimator : diffuse interreflection only: "gather" (default for >= 1 bounce: a
         (B-1)-bounce pre-pass, then one ray per sample and a texture lookup) or "path" (full
         paths); None for AO; with 0 bounces always "path" (both are one ray per sample)
@@ -90,17 +91,25 @@ class Recipe:
         particle ``samples``) or "neighbours" (``samples`` for a particle with fewer than 3
         spheres within one mean radius of its surface, 5/6 of it with 3-5, 2/3 with 6 or
         more: ``luxel.baking.chunks.particle_counts``). None: "neighbours" when
-        ``samples`` is None too, else "uniform". Other models: "uniform".
+        ``samples`` is None too, else "uniform". Diffuse interreflection: "uniform" or
+        "overlaps" (ceil(3S/2) samples, unshrunk, for a particle that overlaps a neighbour,
+        in each pass: ``luxel.baking.chunks.di_particle_counts``); None: "overlaps" for the
+        default sampling, else "uniform".
     denoise : kappa of the texel-space shrinkage applied to each texture after sampling
         (``luxel.baking._denoise``; 0: none, the plain means; for the gather, of the final
-        pass). None: for ambient occlusion :data:`DEFAULT_DENOISE` when ``samples`` is None
-        too, else 0; for diffuse interreflection 0.
+        pass; the pre-pass is never shrunk). None: for ambient occlusion
+        :data:`DEFAULT_DENOISE` when ``samples`` is None too, else 0; for diffuse
+        interreflection 1 under its default sampling, else 0.
 
     With ``samples``, ``counts`` and ``denoise`` all None, ambient occlusion takes the
     default sampling (24 / 20 / 16 samples by neighbours, shrinkage 0.5); a recipe that gives
     only ``samples`` is the plain estimator (every texel the plain mean of that many
-    samples), as before these fields existed. A store's recorded parameters without
-    ``counts`` and ``denoise`` mean "uniform" and 0 (:meth:`from_params`).
+    samples), as before these fields existed. Diffuse interreflection (>= 1 bounce) with
+    ``samples``, ``prepass_samples``, ``counts`` and ``denoise`` all None takes its default
+    sampling (gather 4 + 13, path 27, by overlaps, shrinkage 1); giving any of them is the
+    plain estimator (gather 6 + 20, path 40 for what is left out), as before session 9. A
+    store's recorded parameters without ``counts`` and ``denoise`` mean "uniform" and 0
+    (:meth:`from_params`).
 
     Raises BakeError for a value out of range or parameters that do not fit the model (an
     estimator for AO, a pre-pass without the gather, a sun too bright for the pre-pass's

@@ -33,13 +33,15 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
                         "sample and a texture lookup) or path (full paths, for validation)")
     p.add_argument("--prepass-samples", type=int, default=None,
                    help="di gather: samples per texel of the pre-pass (default 6)")
-    p.add_argument("--counts", choices=["uniform", "neighbours"], default=None,
-                   help="ao: samples per texel of each particle: neighbours (the default "
-                        "without --samples: fewer for particles with many close neighbours) "
-                        "or uniform")
+    p.add_argument("--counts", choices=["uniform", "neighbours", "overlaps"], default=None,
+                   help="samples per texel of each particle: uniform; ao: neighbours (the "
+                        "default without --samples: fewer for particles with many close "
+                        "neighbours); di: overlaps (the default without --samples: more, "
+                        "unshrunk, for particles that overlap a neighbour)")
     p.add_argument("--denoise", type=float, default=None, metavar="KAPPA",
                    help="texel-space shrinkage after sampling (ao: default 0.5 without "
-                        "--samples, else 0: the plain means; di: default 0)")
+                        "--samples, else 0: the plain means; di: default 1 without --samples, "
+                        "else 0)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--frames", default=None, help="frame K or range A:B[:STEP] (default: all)")
     p.add_argument("--dtype", choices=["uint8", "float16"], default="uint8",
@@ -80,8 +82,10 @@ def run(args: argparse.Namespace) -> int:
     model = model_from_args(args.model, args)
     if args.model == "ao" and (args.estimator or args.prepass_samples is not None):
         raise UsageError("--estimator and --prepass-samples are for --model di")
-    if args.model == "di" and args.counts is not None:
-        raise UsageError("--counts is for --model ao")
+    if args.model == "di" and args.counts == "neighbours":
+        raise UsageError("--counts neighbours is for --model ao (di: uniform or overlaps)")
+    if args.model == "ao" and args.counts == "overlaps":
+        raise UsageError("--counts overlaps is for --model di (ao: uniform or neighbours)")
     opts = {} if args.radius is None else {"radius": args.radius}
     if args.format:
         opts["format"] = args.format
