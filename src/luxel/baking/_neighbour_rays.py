@@ -45,7 +45,13 @@ def nb_blocked(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz, tmax):
 def nb_query(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz, tmax):
     """:func:`nb_blocked` that tells a buried origin apart: 0 when no neighbour s..e meets the
     ray at 0 <= t < tmax, 1 when one does, ``INSIDE`` (2) when the origin lies inside one
-    of them (beyond the surface tolerance). One branch-free loop, like ``nb_blocked``."""
+    of them (beyond the surface tolerance). One branch-free loop, like ``nb_blocked``.
+
+    With tmax = inf (ambient occlusion's default) the root is not needed: a sphere ahead
+    (b > 0) whose line the ray meets (disc >= 0) is hit at a finite t0 < inf, so the loop
+    skips the square root and gives the same answer (measured: docs/benchmarks.md)."""
+    if tmax == math.inf:
+        return _nb_query_open(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz)
     cnt = 0
     ins = 0
     for k in range(s, e):
@@ -59,6 +65,24 @@ def nb_query(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz, tmax):
         inside = c <= -ON_SURFACE * nr[k] * nr[k]
         ins += inside
         cnt += (disc >= 0.0) & (b > 0.0) & (t0 < tmax)
+    if ins > 0:
+        return INSIDE
+    return 1 if cnt > 0 else 0
+
+
+@njit(inline="always")
+def _nb_query_open(ndx, ndy, ndz, nr, s, e, ox, oy, oz, dx, dy, dz):
+    """:func:`nb_query` for tmax = inf: the same answers without the square root."""
+    cnt = 0
+    ins = 0
+    for k in range(s, e):
+        ax = ndx[k] - ox
+        ay = ndy[k] - oy
+        az = ndz[k] - oz
+        b = ax * dx + ay * dy + az * dz
+        c = ax * ax + ay * ay + az * az - nr[k] * nr[k]
+        ins += c <= -ON_SURFACE * nr[k] * nr[k]
+        cnt += (b * b - c >= 0.0) & (b > 0.0)
     if ins > 0:
         return INSIDE
     return 1 if cnt > 0 else 0

@@ -28,6 +28,7 @@ from ._kernels import (SAMPLER_RANDOM, SAMPLER_SOBOL, Light, Sampling, ao_chunk,
                        gather_chunk)
 from .models import AmbientOcclusion, DiffuseInterreflection, Model
 from .recipe import Recipe
+from .walk import AOLists, ao_lists, ao_walk
 
 __all__ = ["Chunk", "PARALLEL_CHUNK", "NEIGHBOUR_REACH", "Progress", "Sink", "as_prepass",
            "bake_chunk", "bake_one", "chunk_textures", "enumerate_chunks", "fit_weight",
@@ -57,12 +58,16 @@ def _table(samples: int) -> np.ndarray:
     return t
 
 
-def neighbours_for(acc, model: Model | None = None) -> Neighbours:
+def neighbours_for(acc, model: Model | None = None) -> Neighbours | AOLists:
     """Neighbour lists for the bake's secondary rays; empty lists when they cannot help
-    (very disparate radii)."""
+    (very disparate radii). For ambient occlusion an :class:`~luxel.baking.walk.AOLists`:
+    the lists (the same fields) and the structure its escaping rays walk."""
     reach = NEIGHBOUR_REACH[model.name] if model is not None else 1.0
     nb = build_neighbours(acc.centers, acc.radii, reach * float(np.mean(acc.radii)))
-    return nb if nb is not None else empty_neighbours(len(acc.radii))
+    nb = nb if nb is not None else empty_neighbours(len(acc.radii))
+    # AO's rays that no neighbour stops walk a structure of their own (walk.py), built once
+    # per frame with the lists; the same bits as walking acc.
+    return ao_lists(acc, nb) if isinstance(model, AmbientOcclusion) else nb
 
 
 def overlapping(acc, nb: Neighbours, start: int, stop: int) -> np.ndarray:
@@ -178,8 +183,11 @@ def chunk_textures(acc, recipe: Recipe, start: int, stop: int, nb: Neighbours | 
         counts = particle_counts(acc, nb, recipe, start, stop)
         lam = fit_weight(recipe, counts)
         kappa = particle_denoise(acc, nb, recipe, start, stop)
+        # Lists built elsewhere (build_neighbours) walk what neighbours_for would (same bits).
+        walk = nb.walk if isinstance(nb, AOLists) else ao_walk(acc)
+        lists = nb.lists if isinstance(nb, AOLists) else nb
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            nrays = ao_chunk(acc, nb, start, stop, smp, md, out, counts, lam, kappa)
+            nrays = ao_chunk(walk, lists, start, stop, smp, md, out, counts, lam, kappa)
         return out, int(nrays)
     rays = np.zeros(stop - start, np.int64)
     light = _light(model)
