@@ -162,23 +162,26 @@ class SceneBench:
 
 
 def recipe(row: str, samples: int | None = None, prepass: int | None = None,
-           counts: str | None = None, denoise: float | None = None) -> Recipe:
+           counts: str | None = None, denoise: float | None = None,
+           ao_estimator: str | None = None) -> Recipe:
     """The recipe of a suite row at the given counts (None: luxel's defaults)."""
     model, est = MODELS[row]
     return Recipe(model, RES, samples, est, prepass if est == "gather" else None,
-                  counts=counts, denoise=denoise)
+                  counts=counts, denoise=denoise, ao_estimator=ao_estimator)
 
 
 def parse_count(v: str) -> tuple:
-    """A --sweep value: "S", "P+S" (the gather), optionally ":RULE" and ":KAPPA" (AO: e.g.
-    "24:neighbours:0.5", "24::0.5") -> (samples, prepass, counts, denoise)."""
+    """A --sweep value: "S", "P+S" (the gather), optionally ":RULE", ":KAPPA" and ":EST" (AO:
+    e.g. "24:neighbours:0.5", "24::0.5", "16:neighbours:0.5:split"; "default:::rays" for the
+    default sampling of an estimator) -> (samples, prepass, counts, denoise, ao_estimator)."""
     parts = v.strip().split(":")
     head = parts[0]
     smp, pre = ((int(head.split("+")[1]), int(head.split("+")[0])) if "+" in head
-                else (int(head), None))
+                else ((None if head == "default" else int(head)), None))
     counts = parts[1] if len(parts) > 1 and parts[1] else None
     denoise = float(parts[2]) if len(parts) > 2 and parts[2] else None
-    return smp, pre, counts, denoise
+    est = parts[3] if len(parts) > 3 and parts[3] else None
+    return smp, pre, counts, denoise, est
 
 
 def label(r: Recipe) -> str:
@@ -188,6 +191,8 @@ def label(r: Recipe) -> str:
         s += f" by {r.counts}"
     if r.denoise:
         s += f", shrink {r.denoise:g}"
+    if r.ao_estimator == "split":
+        s += ", split"
     return s
 
 

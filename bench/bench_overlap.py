@@ -54,14 +54,20 @@ def load_refs(path: str = REFS) -> dict[str, dict[str, np.ndarray]]:
 
 
 def compare(lx, ref: dict[str, np.ndarray], model_key: str, resolution: int,
-            samples: int | None, seed: int) -> dict[str, float]:
+            samples: int | None, seed: int, ao_estimator: str | None = None) -> dict[str, float]:
     """Bake ref's scene and compare at its points: bias and MAE near and far."""
     from luxel.rendering.plt import lookup
 
     _, make, est = MODELS[model_key]
     scene = lx.Scene(lx.Frame(ref["centers"].astype(np.float32), ref["radii"].astype(np.float32)))
-    plts = lx.bake(scene, make(lx), resolution=resolution, samples=samples, estimator=est,
-                   seed=seed, progress=False)
+    if ao_estimator is not None and model_key == "ao":
+        from luxel.baking import Recipe
+
+        plts = lx.bake(scene, Recipe(make(lx), resolution, samples, seed=seed,
+                                     ao_estimator=ao_estimator), progress=False)
+    else:
+        plts = lx.bake(scene, make(lx), resolution=resolution, samples=samples, estimator=est,
+                       seed=seed, progress=False)
     c = ref["centers"][ref["i"]]
     t = lookup(plts, ref["i"], ref["p"] - c)
     err = t - ref[REF_KEY[model_key]]
@@ -107,6 +113,8 @@ def main() -> None:
     ap.add_argument("--models", default=",".join(MODELS))
     ap.add_argument("--seeds", type=int, default=1, help="bakes per cell (seeds 0..n-1), averaged")
     ap.add_argument("--refs", default=REFS)
+    ap.add_argument("--ao-estimator", default=None,
+                    help="AO's estimator, 'rays' or 'split' (default: the recipe's default)")
     ap.add_argument("--speed", action="store_true", help="bake timings instead (see above)")
     a = ap.parse_args()
     if a.speed:
@@ -116,13 +124,15 @@ def main() -> None:
     refs = load_refs(a.refs)
     samples = None if a.samples == "default" else int(a.samples)
     print(f"# luxel {lx.__version__} from {os.path.dirname(lx.__file__)}; res {a.res}, samples "
-          f"{a.samples}, {a.seeds} seed(s); load {os.getloadavg()[0]:.2f}")
+          f"{a.samples}, {a.seeds} seed(s), AO estimator "
+          f"{a.ao_estimator or 'default'}; load {os.getloadavg()[0]:.2f}")
     print("| scene | model | bias near | MAE near | bias far | MAE far | s |")
     print("|---|---|---|---|---|---|---|")
     for s in a.scenes.split(","):
         for m in a.models.split(","):
             t0 = time.perf_counter()
-            rs = [compare(lx, refs[s], m, a.res, samples, seed) for seed in range(a.seeds)]
+            rs = [compare(lx, refs[s], m, a.res, samples, seed, a.ao_estimator)
+                  for seed in range(a.seeds)]
             r = {k: float(np.mean([x[k] for x in rs])) for k in rs[0]}
             print(f"| {s} | {MODELS[m][0]} | {r['near_bias']:+.4f} | {r['near_mae']:.4f} | "
                   f"{r['far_bias']:+.4f} | {r['far_mae']:.4f} | {time.perf_counter() - t0:.1f} |",

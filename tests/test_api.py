@@ -121,7 +121,7 @@ def test_friendly_functions_do_not_warn():
         plts = luxel.bake(f, luxel.AmbientOcclusion(), resolution=4, samples=2, progress=False)
     assert img.shape == (12, 16, 3) and plts.textures.shape == (64, 4, 4)
     assert isinstance(plts, luxel.PLTs) and plts.params["samples"] == 2
-    assert luxel.Recipe(luxel.AmbientOcclusion()).samples == 24
+    assert luxel.Recipe(luxel.AmbientOcclusion()).samples == 8
     assert inspect.signature(luxel.render).parameters["shading"].default == "phong"
     assert "Render one frame" in luxel.render.__doc__
 

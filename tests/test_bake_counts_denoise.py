@@ -109,7 +109,7 @@ def test_count_rule_follows_the_neighbours():
     k = _neighbour_count(f)
     assert (k < 3).any() and ((k >= 3) & (k < 6)).any() and (k >= 6).any()
     acc = accel.build(f)
-    r = Recipe(AmbientOcclusion())
+    r = Recipe(AmbientOcclusion(), ao_estimator="rays")  # session 8's default sampling
     assert (r.samples, r.counts, r.denoise) == (24, "neighbours", 0.5)
     got = particle_counts(acc, neighbours_for(acc, r.model), r, 0, len(f))
     np.testing.assert_array_equal(got, np.where(k >= 6, 16, np.where(k >= 3, 20, 24)))
@@ -118,6 +118,11 @@ def test_count_rule_follows_the_neighbours():
                                   np.where(k >= 6, 20, np.where(k >= 3, 25, 30))[5:20])
     assert (particle_counts(acc, neighbours_for(acc, r.model), replace(r, counts="uniform"), 0, 9)
             == 24).all()
+    # The split estimator's default (session 9): 8 / 10 / 16 by neighbours.
+    d = Recipe(AmbientOcclusion())
+    assert (d.samples, d.counts, d.denoise, d.ao_estimator) == (8, "neighbours", 0.5, "split")
+    np.testing.assert_array_equal(particle_counts(acc, neighbours_for(acc, d.model), d, 0, len(f)),
+                                  np.where(k >= 6, 16, np.where(k >= 3, 10, 8)))
 
 
 def test_partly_buried_particles_with_many_neighbours_are_not_shrunk():
@@ -125,7 +130,7 @@ def test_partly_buried_particles_with_many_neighbours_are_not_shrunk():
 
     f = examples.packing(4, 4, 3, radius=1.0, spacing=1.8, jitter=0.05)[0]  # all overlap
     pair = examples.pair(1.6)[0]
-    r = Recipe(AmbientOcclusion())
+    r = Recipe(AmbientOcclusion(), ao_estimator="rays")
     for frame, k_want, counts, kappa in ((f, None, None, None), (pair, 1, 24, 0.5)):
         acc = accel.build(frame)
         nb = neighbours_for(acc, r.model)
@@ -169,7 +174,7 @@ def test_default_sampling_is_deterministic():
 
 
 def test_recipe_fields():
-    r = Recipe(AmbientOcclusion())
+    r = Recipe(AmbientOcclusion(), ao_estimator="rays")
     p = r.params()
     assert (p["samples"], p["counts"], p["denoise"]) == (24, "neighbours", 0.5)
     assert Recipe.from_params(p) == r

@@ -22,6 +22,8 @@ from luxel.store import open as open_store
 
 def test_defaults_are_resolved_when_made():
     r = Recipe(AmbientOcclusion())
+    assert (r.samples, r.counts, r.denoise, r.ao_estimator) == (8, "neighbours", 0.5, "split")
+    r = Recipe(AmbientOcclusion(), ao_estimator="rays")  # session 8's default
     assert (r.samples, r.counts, r.denoise) == (24, "neighbours", 0.5)
     assert Recipe(AmbientOcclusion(), samples=None, counts="uniform", denoise=0.0).samples == 36
     r = Recipe(DiffuseInterreflection(3))
@@ -31,9 +33,10 @@ def test_defaults_are_resolved_when_made():
     r = Recipe(DiffuseInterreflection(0), estimator="gather")
     assert (r.estimator, r.samples, r.prepass_samples) == ("path", 36, None)
     # Equal when they bake the same bits.
-    same = Recipe(AmbientOcclusion(), samples=24, counts="neighbours", denoise=0.5)
+    same = Recipe(AmbientOcclusion(), samples=8, counts="neighbours", denoise=0.5,
+                  ao_estimator="split")
     assert same == Recipe(AmbientOcclusion()) and hash(same) == hash(Recipe(AmbientOcclusion()))
-    assert Recipe(AmbientOcclusion(), samples=24) != Recipe(AmbientOcclusion())  # plain
+    assert Recipe(AmbientOcclusion(), samples=8) != Recipe(AmbientOcclusion())  # plain
 
 
 def test_frozen_small_and_picklable():

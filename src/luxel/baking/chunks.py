@@ -23,6 +23,7 @@ from .._sampling import sobol_table
 from .._sphere import PARAMETRIZATIONS
 from ..accel._neighbours import Neighbours, build_neighbours, empty_neighbours
 from ..errors import BakeError
+from ._ao_split import ao_split_chunk
 from ._buried import LAMBDA, LAMBDA_PER_SAMPLE
 from ._kernels import (SAMPLER_RANDOM, SAMPLER_SOBOL, Light, Sampling, ao_chunk, di_chunk,
                        gather_chunk)
@@ -94,6 +95,13 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
     * 3 <= k <= 5: ceil(5S/6) (20), or ceil(7S/6) (28), not shrunk, if it overlaps one;
     * k < 3: S (24), shrunk whether it overlaps a neighbour or not.
 
+    Under the split estimator (``recipe.ao_estimator == "split"``, the default since session
+    9, S = 8): k < 3: S (8); 3 <= k <= 5: ceil(5S/4) (10); k >= 6: 2S (16); a particle that
+    overlaps a neighbour and has k >= 3: ceil(9S/4) (18), not shrunk. The split estimator
+    pools the far light over 3x3 texels and integrates a few neighbours' caps exactly, which
+    gives sparse particles most of their precision for free; dense ones, whose light is
+    mostly near caps that overlap, gain less (docs/baking.md, "The split estimator").
+
     Shrinking a partly buried particle with many neighbours (a packing, a molecule) made the
     light away from its intersection curves darker (issue 13: :func:`particle_denoise`), so
     those take the counts that meet the quality bar with plain means; a partly buried
@@ -104,7 +112,13 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
     particle counts as isolated: S."""
     s = recipe.samples
     out = np.full(stop - start, s, np.int64)
-    if recipe.counts == "neighbours":
+    if recipe.counts == "neighbours" and recipe.ao_estimator == "split":
+        k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
+        ov = overlapping(acc, nb, start, stop)
+        out[k >= 3] = -(-5 * s // 4)
+        out[k >= 6] = 2 * s
+        out[ov & (k >= 3)] = -(-9 * s // 4)
+    elif recipe.counts == "neighbours":
         k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
         ov = overlapping(acc, nb, start, stop)
         out[k >= 3] = -(-5 * s // 6)
@@ -116,7 +130,11 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
 
 def max_count(recipe: Recipe) -> int:
     """The most samples per texel :func:`particle_counts` gives any particle."""
-    return -(-7 * recipe.samples // 6) if recipe.counts == "neighbours" else recipe.samples
+    if recipe.counts != "neighbours":
+        return recipe.samples
+    if recipe.ao_estimator == "split":
+        return -(-9 * recipe.samples // 4)
+    return -(-7 * recipe.samples // 6)
 
 
 def particle_denoise(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) -> np.ndarray:
@@ -143,7 +161,7 @@ def fit_weight(recipe: Recipe, counts: np.ndarray | None) -> np.ndarray | float:
     count, as at 256 samples, where ``LAMBDA`` was chosen; a fixed lam at 16-24 samples weighs
     the curvature ~10x more and flattens the rise of the light away from a crease (too bright
     there: docs/baking.md, "Overlapping spheres")."""
-    if recipe.counts == "uniform" and recipe.denoise == 0.0:
+    if recipe.counts == "uniform" and recipe.denoise == 0.0 and recipe.ao_estimator != "split":
         return LAMBDA if counts is None else np.full(len(counts), LAMBDA, np.float64)
     if counts is None:
         return LAMBDA_PER_SAMPLE * recipe.samples
@@ -186,8 +204,9 @@ def chunk_textures(acc, recipe: Recipe, start: int, stop: int, nb: Neighbours | 
         # Lists built elsewhere (build_neighbours) walk what neighbours_for would (same bits).
         walk = nb.walk if isinstance(nb, AOLists) else ao_walk(acc)
         lists = nb.lists if isinstance(nb, AOLists) else nb
+        kernel = ao_split_chunk if recipe.ao_estimator == "split" else ao_chunk
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            nrays = ao_chunk(walk, lists, start, stop, smp, md, out, counts, lam, kappa)
+            nrays = kernel(walk, lists, start, stop, smp, md, out, counts, lam, kappa)
         return out, int(nrays)
     rays = np.zeros(stop - start, np.int64)
     light = _light(model)

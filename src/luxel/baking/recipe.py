@@ -21,7 +21,7 @@ from .._sphere import PARAMETRIZATIONS
 from ..errors import BakeError
 from .models import AmbientOcclusion, DiffuseInterreflection, Model, model_from_dict
 
-__all__ = ["Recipe", "COUNT_RULES", "DEFAULT_COUNTS", "DEFAULT_DENOISE", "DEFAULT_SAMPLES",
+__all__ = ["Recipe", "AO_ESTIMATORS", "COUNT_RULES", "DEFAULT_SPLIT_DENOISE", "DEFAULT_COUNTS", "DEFAULT_DENOISE", "DEFAULT_SAMPLES",
            "DEFAULT_PREPASS_SAMPLES", "ESTIMATORS", "SAMPLER_NAMES"]
 
 #: Samples per texel when ``samples=None`` (and ``prepass_samples=None``): the smallest
@@ -29,13 +29,14 @@ __all__ = ["Recipe", "COUNT_RULES", "DEFAULT_COUNTS", "DEFAULT_DENOISE", "DEFAUL
 #: uniformly random samples per texel on every scene of the quality suite
 #: (``luxel.scene.examples.suite()``: dense, gapped, gas, clusters, two sizes, overlapping,
 #: a molecule), measured by ``bench/bench_bake.py --suite`` against an independent
-#: straightforward path tracer (docs/baking.md, "The quality suite"). AO: 24 for a particle
-#: with few neighbours, fewer for denser ones (:data:`DEFAULT_COUNTS`), then the texel-space
-#: shrinkage (:data:`DEFAULT_DENOISE`); "ao-plain": 36, the plain estimator's (every
+#: straightforward path tracer (docs/baking.md, "The quality suite"). AO: the split estimator
+#: (:data:`AO_ESTIMATORS`) at 8 for a particle with few neighbours, more for denser ones
+#: (:data:`DEFAULT_COUNTS`), then the texel-space shrinkage (:data:`DEFAULT_SPLIT_DENOISE`);
+#: "ao-rays": 24, the same for the "rays" estimator (session 8's default); "ao-plain": 36, the plain estimator's (every
 #: particle the same count, no shrinkage: the clustered scene needs it), also DI with 0
 #: bounces; the gather (3 bounces): 6 pre-pass + 20 final samples; the path tracer, whose
 #: later bounces are not stratified: 40 (the gas meets it by 1%).
-DEFAULT_SAMPLES = {"ao": 24, "ao-plain": 36, "di": 40, "di-gather": 20}
+DEFAULT_SAMPLES = {"ao": 8, "ao-rays": 24, "ao-plain": 36, "di": 40, "di-gather": 20}
 DEFAULT_PREPASS_SAMPLES = 6
 ESTIMATORS = ("gather", "path")
 #: The samplers (the kernels' codes for them are in ``chunks.SAMPLERS``).
@@ -47,6 +48,12 @@ COUNT_RULES = ("uniform", "neighbours")
 #: The default rule and shrinkage for ambient occlusion with ``samples=None``.
 DEFAULT_COUNTS = "neighbours"
 DEFAULT_DENOISE = 0.5
+#: Ambient occlusion's estimators: "rays" (each texel the mean of its own samples' rays: every
+#: bake before session 9) and "split" (near caps and far rays apart, the far part pooled over
+#: 3x3 texels: ``luxel.baking._ao_split``), the default.
+AO_ESTIMATORS = ("rays", "split")
+#: The shrinkage of the default sampling under the split estimator.
+DEFAULT_SPLIT_DENOISE = 0.5
 
 _MAX_COUNT = 1 << 20
 
@@ -85,8 +92,16 @@ class Recipe:
         pass). None: for ambient occlusion :data:`DEFAULT_DENOISE` when ``samples`` is None
         too, else 0; for diffuse interreflection 0.
 
+    ao_estimator : ambient occlusion's estimator: "split" (near caps and far rays apart, the
+        far part pooled over 3x3 texels: ``luxel.baking._ao_split``) or "rays" (each texel the
+        mean of its own samples: every bake before session 9). None: "split" for the default
+        sampling (samples, counts and denoise all None), else "rays"; a store's recorded
+        parameters without it mean "rays" (:meth:`from_params`). Other models: None.
+
     With ``samples``, ``counts`` and ``denoise`` all None, ambient occlusion takes the
-    default sampling (24 / 20 / 16 samples by neighbours, shrinkage 0.5); a recipe that gives
+    default sampling: the split estimator at 8 / 10 / 16 samples by neighbours (18 for a
+    partly buried particle with 3 or more), shrinkage 0.5 (with ``ao_estimator="rays"``:
+    session 8's 24 / 20 / 16, shrinkage 0.5); a recipe that gives
     only ``samples`` is the plain estimator (every texel the plain mean of that many
     samples), as before these fields existed. A store's recorded parameters without
     ``counts`` and ``denoise`` mean "uniform" and 0 (:meth:`from_params`).
@@ -106,6 +121,7 @@ class Recipe:
     sampler: str = "sobol"
     counts: str | None = None
     denoise: float | None = None
+    ao_estimator: str | None = None
 
     def __post_init__(self) -> None:
         model = self.model
@@ -123,16 +139,35 @@ class Recipe:
         if self.sampler not in SAMPLER_NAMES:
             raise BakeError(f"sampler must be one of {list(SAMPLER_NAMES)}, got {self.sampler!r}")
         est, pre, default = self._sampling(model)
-        counts, denoise = self._rule(model)
+        ao_est = self._ao_estimator(model)
+        counts, denoise = self._rule(model, ao_est)
         if isinstance(model, AmbientOcclusion) and counts == "uniform" and denoise == 0.0:
             default = DEFAULT_SAMPLES["ao-plain"]
+        elif ao_est == "rays":
+            default = DEFAULT_SAMPLES["ao-rays"]
         samples = default if self.samples is None else _count("samples", self.samples)
         for name, v in (("resolution", int(res)), ("seed", int(seed)), ("samples", samples),
                         ("estimator", est), ("prepass_samples", pre), ("counts", counts),
-                        ("denoise", denoise)):
+                        ("denoise", denoise), ("ao_estimator", ao_est)):
             object.__setattr__(self, name, v)  # frozen: resolved once, here
 
-    def _rule(self, model: Model) -> tuple[str, float]:
+    def _ao_estimator(self, model: Model) -> str | None:
+        """AO's estimator after the defaults: "split" for the default sampling (samples,
+        counts and denoise all None), else "rays" (what those parameters meant before
+        session 9); None for diffuse interreflection."""
+        est = self.ao_estimator
+        if not isinstance(model, AmbientOcclusion):
+            if est is not None:
+                raise BakeError("ao_estimator is for ambient occlusion")
+            return None
+        if est is not None and est not in AO_ESTIMATORS:
+            raise BakeError(f"ao_estimator must be one of {list(AO_ESTIMATORS)}, got {est!r}")
+        if est is None:
+            default = self.samples is None and self.counts is None and self.denoise is None
+            est = "split" if default else "rays"
+        return est
+
+    def _rule(self, model: Model, ao_est: str | None = None) -> tuple[str, float]:
         """(counts, denoise) after the defaults: the default sampling of AO only when none
         of samples, counts and denoise is given."""
         counts, denoise = self.counts, self.denoise
@@ -152,7 +187,8 @@ class Recipe:
         if counts is None:
             counts = DEFAULT_COUNTS if default else "uniform"
         if denoise is None:
-            denoise = DEFAULT_DENOISE if default else 0.0
+            denoise = ((DEFAULT_SPLIT_DENOISE if ao_est == "split" else DEFAULT_DENOISE)
+                       if default else 0.0)
         return counts, denoise
 
     def _sampling(self, model: Model) -> tuple[str | None, int | None, int]:
@@ -221,6 +257,8 @@ class Recipe:
             d["counts"] = self.counts
         if self.denoise != 0.0:
             d["denoise"] = self.denoise
+        if self.ao_estimator == "split":
+            d["ao_estimator"] = self.ao_estimator
         if version:
             from .. import __version__
 
@@ -240,14 +278,16 @@ class Recipe:
         return cls(model_from_dict(d), d["resolution"], d["samples"], est,
                    d.get("prepass_samples"), d.get("seed", 0),
                    d.get("parametrization", "latlong"), d.get("sampler", "sobol"),
-                   d.get("counts", "uniform"), d.get("denoise", 0.0))
+                   d.get("counts", "uniform"), d.get("denoise", 0.0),
+                   d.get("ao_estimator", "rays" if d.get("model") == "ao" else None))
 
     def with_sampling(self, samples: int | None, estimator: str | None,
                       prepass_samples: int | None, counts: str | None = None,
-                      denoise: float | None = None) -> Recipe:
+                      denoise: float | None = None, ao_estimator: str | None = None) -> Recipe:
         """This recipe with other sampling (None: the default for the model), validated."""
         return replace(self, samples=samples, estimator=estimator,
-                       prepass_samples=prepass_samples, counts=counts, denoise=denoise)
+                       prepass_samples=prepass_samples, counts=counts, denoise=denoise,
+                       ao_estimator=ao_estimator)
 
 
 #: The recipe's fields, in order (for the keyword forms of bake, bake_frame, bake_to_store).

@@ -27,7 +27,7 @@ __all__ = ["CHUNK_SIZE", "adopt_sampling", "bake_to_store"]
 CHUNK_SIZE = 4096
 
 #: Parameters a bake takes by default when not given (they may change between versions).
-_SAMPLING = ("samples", "estimator", "prepass_samples", "counts", "denoise")
+_SAMPLING = ("samples", "estimator", "prepass_samples", "counts", "denoise", "ao_estimator")
 
 
 class _WriterSink:
@@ -206,10 +206,12 @@ def adopt_sampling(st, recipe: Recipe, frames: Sequence[int]) -> tuple[Recipe, s
         if any(p.get(f) != new.get(f) for f in same) or int(p["res"]) != recipe.resolution:
             return recipe, None
         # A bake recorded without counts and denoise sampled every particle alike, unshrunk.
+        # One recorded without ao_estimator (AO before session 9) took each texel's own rays.
         key = (p.get("samples"), p.get("estimator"), p.get("prepass_samples"),
-               p.get("counts", "uniform"), p.get("denoise", 0.0))
+               p.get("counts", "uniform"), p.get("denoise", 0.0),
+               p.get("ao_estimator", "rays" if p.get("model") == "ao" else None))
         if key == (recipe.samples, recipe.estimator, recipe.prepass_samples, recipe.counts,
-                   recipe.denoise):
+                   recipe.denoise, recipe.ao_estimator):
             return recipe, None
         try:
             adopted = recipe.with_sampling(*key)
