@@ -108,12 +108,13 @@ def near_free(ndx, ndy, ndz, nr, s, e, ox, oy, oz, nx, ny, nz):
 
 
 @pjit
-def ao_split_chunk(acc, nb, start, stop, smp, max_distance, out, counts, lam, kappa):
+def ao_split_chunk(acc, nb, start, stop, smp, max_distance, out, counts, lam, kappa, exact):
     """Ambient occlusion textures of particles [start, stop) into ``out`` (stop-start, h, w)
     float32 by the split estimator (module docstring); the arguments and the buried samples
-    as :func:`~luxel.baking._kernels.ao_chunk`. The near caps are integrated exactly only with
-    ``max_distance`` = inf (a cap cut at a distance is not a sphere's). Returns the number of
-    rays (samples not buried), as ``ao_chunk``."""
+    as :func:`~luxel.baking._kernels.ao_chunk`. ``exact`` (stop-start,) bool: the particles
+    whose near caps are integrated exactly where they are disjoint (at most
+    :data:`EXACT_MAX` neighbours; only with ``max_distance`` = inf: a cap cut at a distance
+    is not a sphere's). Returns the number of rays (samples not buried), as ``ao_chunk``."""
     nbs, ndx, ndy, ndz, nr = nb.start, nb.dx, nb.dy, nb.dz, nb.r
     h, w, param, _samples, seed, sampler, table = smp
     centers = acc.centers
@@ -132,7 +133,7 @@ def ao_split_chunk(acc, nb, start, stop, smp, max_distance, out, counts, lam, ka
         if whole_buried(ndx, ndy, ndz, nr, s_, e_, r):
             out[pi] = 0.0
             continue
-        exact = exact_ok and e_ - s_ <= EXACT_MAX
+        exact_p = exact_ok and exact[pi] and e_ - s_ <= EXACT_MAX
         samples = counts[pi]
         pat = _pattern(table, hash_key(seed, p, 0, 0), samples, sampler, _m_bits(samples), w)
         vals = np.empty((h, w, samples), np.float32)
@@ -161,7 +162,7 @@ def ao_split_chunk(acc, nb, start, stop, smp, max_distance, out, counts, lam, ka
                         continue
                     vis[i, j] += 1
                     g = -1.0
-                    if exact:
+                    if exact_p:
                         g = near_free(ndx, ndy, ndz, nr, s_, e_, ox, oy, oz, nx, ny, nz)
                     if g < 0.0:
                         g = 1.0 if q == 0 else 0.0
@@ -201,7 +202,12 @@ def ao_split_chunk(acc, nb, start, stop, smp, max_distance, out, counts, lam, ka
                 for k in range(samples):
                     if vals[i, j, k] >= 0.0:
                         vals[i, j, k] = vals[i, j, k] * rf
-        shrink(out[pi], free, samples, kappa[pi], 1.0)
+        # The shrinkage's noise model (binomial, of T) overstates the noise where the near
+        # caps are exact: only the far factor's is left, none where every far ray escapes
+        # (issue 13's pair: suite RMSE 0.27 -> 0.10 of the bar unshrunk). Scale kappa by the
+        # particle's blocked fraction of far rays.
+        kap = kappa[pi] * (1.0 - rall) if exact_p else kappa[pi]
+        shrink(out[pi], free, samples, kap, 1.0)
         if nbur > 0:
             fit_buried(pat[:, ::6], vals, h, w, param, lam[pi], out[pi])
     return nrays

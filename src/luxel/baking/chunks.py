@@ -97,7 +97,9 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
 
     Under the split estimator (``recipe.ao_estimator == "split"``, the default since session
     9, S = 8): k < 3: S (8); 3 <= k <= 5: ceil(5S/4) (10); k >= 6: 2S (16); a particle that
-    overlaps a neighbour and has k >= 3: ceil(9S/4) (18), not shrunk. The split estimator
+    overlaps a neighbour and has k >= 3: ceil(9S/4) (18), not shrunk. (Powers of two suit
+    the Sobol' nets: at S = 7 the gas and the mixture missed the bar, 1.006 and 0.999, where 8
+    gives 0.85 and 0.87.) The split estimator
     pools the far light over 3x3 texels and integrates a few neighbours' caps exactly, which
     gives sparse particles most of their precision for free; dense ones, whose light is
     mostly near caps that overlap, gain less (docs/baking.md, "The split estimator").
@@ -125,6 +127,29 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
         out[k >= 6] = -(-2 * s // 3)
         out[ov & (k >= 3)] = -(-7 * s // 6)
         out[ov & (k >= 6)] = -(-5 * s // 6)
+    return out
+
+
+#: The split estimator integrates the near caps exactly for a particle with a neighbour within
+#: this gap of its surface (in mean radii; 0: overlapping ones only), where a near cap is large
+#: enough for its direction noise to matter (the exact integral costs ~110 ns per sample,
+#: about a far ray's walk).
+EXACT_GAP = 0.0
+
+
+def particle_exact(acc, nb: Neighbours, start: int, stop: int) -> np.ndarray:
+    """(stop-start,) bool: the particles [start, stop) whose near caps the split estimator
+    integrates exactly where they are disjoint (``_ao_split``): those with a neighbour
+    within :data:`EXACT_GAP` mean radii of their surface (the kernel also asks for at most
+    ``_ao_split.EXACT_MAX`` neighbours). A pure function of the scene."""
+    s0, s1 = int(nb.start[start]), int(nb.start[stop])
+    d = np.sqrt(nb.dx[s0:s1] ** 2 + nb.dy[s0:s1] ** 2 + nb.dz[s0:s1] ** 2)
+    k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
+    rp = np.repeat(np.asarray(acc.radii[start:stop], np.float64), k)
+    gap = EXACT_GAP * float(np.mean(acc.radii, dtype=np.float64)) if len(acc.radii) else 0.0
+    close = d - rp - nb.r[s0:s1] < gap
+    out = np.zeros(stop - start, bool)
+    np.logical_or.at(out, np.repeat(np.arange(stop - start), k), close)
     return out
 
 
@@ -204,9 +229,13 @@ def chunk_textures(acc, recipe: Recipe, start: int, stop: int, nb: Neighbours | 
         # Lists built elsewhere (build_neighbours) walk what neighbours_for would (same bits).
         walk = nb.walk if isinstance(nb, AOLists) else ao_walk(acc)
         lists = nb.lists if isinstance(nb, AOLists) else nb
-        kernel = ao_split_chunk if recipe.ao_estimator == "split" else ao_chunk
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            nrays = kernel(walk, lists, start, stop, smp, md, out, counts, lam, kappa)
+            if recipe.ao_estimator == "split":
+                exact = particle_exact(acc, lists, start, stop)
+                nrays = ao_split_chunk(walk, lists, start, stop, smp, md, out, counts, lam,
+                                       kappa, exact)
+            else:
+                nrays = ao_chunk(walk, lists, start, stop, smp, md, out, counts, lam, kappa)
         return out, int(nrays)
     rays = np.zeros(stop - start, np.int64)
     light = _light(model)
