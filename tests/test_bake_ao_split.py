@@ -54,11 +54,12 @@ def test_near_free_sums_disjoint_caps_and_refuses_overlapping_ones():
     assert near_free(rel2[:, 0], rel2[:, 1], rel2[:, 2], r, 0, 2, *o, 0.0, 0.0, 1.0) == -1.0
 
 
-def _texel_truth(dist, res):
+def _texel_truth(dist, res, m=24):
     """Analytic AO of sphere 0 of a unit pair at centre distance ``dist`` along +x, each
-    texel the mean over a 24 x 24 midpoint grid of its area (uniform in z and phi)."""
+    texel the mean over an m x m midpoint grid of its area (uniform in z and phi), and
+    whether any of those points lies inside sphere 1 (then NaN)."""
     out = np.empty((res, res))
-    m = 24
+    c1 = np.array([dist, 0.0, 0.0])
     for i in range(res):
         zt, zb = math.cos(math.pi * i / res), math.cos(math.pi * (i + 1) / res)
         for j in range(res):
@@ -69,29 +70,45 @@ def _texel_truth(dist, res):
                 for b in range(m):
                     ph = 2 * math.pi * (j + (b + 0.5) / m) / res
                     x = np.array([s * math.cos(ph), s * math.sin(ph), z])
-                    v = np.array([dist, 0.0, 0.0]) - x
+                    v = c1 - x
                     dd = np.linalg.norm(v)
-                    acc += 1.0 - sphere_form_factor(dd, float(v @ x) / dd)
+                    if dd < 1.0:
+                        acc = math.nan
+                    else:
+                        acc += 1.0 - sphere_form_factor(dd, float(v @ x) / dd)
             out[i, j] = acc / (m * m)
     return out
 
 
-def test_separated_pair_against_the_analytic_ao():
+def test_overlapping_pair_against_the_analytic_ao():
+    # Partly buried particles get their near caps exactly: away from the intersection curve
+    # (texels with no buried point, and not next to one) only the texel-area noise is left.
     res = 8
-    f = Frame(np.array([[0, 0, 0], [2.5, 0, 0]], np.float32), np.ones(2, np.float32))
-    truth = _texel_truth(2.5, res)
+    f = Frame(np.array([[0, 0, 0], [1.6, 0, 0]], np.float32), np.ones(2, np.float32))
+    truth = _texel_truth(1.6, res)
+    bur = np.isnan(truth)
+    near = bur | np.roll(bur, 1, 1) | np.roll(bur, -1, 1)
+    near[1:] |= near[:-1].copy()
+    near[:-1] |= near[1:].copy()
+    clear = ~near
+    assert clear.sum() > 30 and bur.any()
     split = bake(f, Recipe(AmbientOcclusion(), res, 8, counts="uniform", denoise=0.0,
                            ao_estimator="split"), progress=False).textures[0]
     rays = bake(f, Recipe(AmbientOcclusion(), res, 8, counts="uniform", denoise=0.0),
                 progress=False).textures[0]
-    e_split = np.abs(split - truth).max()
-    e_rays = np.abs(rays - truth).max()
-    # Only the texel-area noise of 8 points is left: far below the direction noise of rays.
+    e_split = np.abs(split - truth)[clear].max()
+    e_rays = np.abs(rays - truth)[clear].max()
     assert e_split < 0.02 and e_split < e_rays / 5, (e_split, e_rays)
-    assert np.abs(split - truth).mean() < 0.003
-    # The default recipe (split, shrunk) on the same pair: still close to the truth.
+    assert np.abs(split - truth)[clear].mean() < 0.003
+    # The default recipe on the same pair: its shrinkage is off here (every far ray escapes).
     d = bake(f, Recipe(AmbientOcclusion(), res), progress=False).textures[0]
-    assert np.abs(d - truth).mean() < 0.01
+    assert np.abs(d - truth)[clear].mean() < 0.003
+    # A separated pair has no partly buried particle: the split estimator pools the far
+    # rays (none blocked here), and the near cap keeps its direction noise.
+    g = Frame(np.array([[0, 0, 0], [2.5, 0, 0]], np.float32), np.ones(2, np.float32))
+    sep = bake(g, Recipe(AmbientOcclusion(), res, 64, counts="uniform", denoise=0.0,
+                         ao_estimator="split"), progress=False).textures[0]
+    assert np.abs(sep - _texel_truth(2.5, res, 12)).max() < 0.08
 
 
 def test_isolated_sphere_is_one_and_bits_do_not_depend_on_threads_or_chunks():
