@@ -97,7 +97,10 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
 
     Under the split estimator (``recipe.ao_estimator == "split"``, the default since session
     9, S = 8): k < 3: S (8); 3 <= k <= 5: ceil(5S/4) (10); k >= 6: 2S (16); a particle that
-    overlaps a neighbour and has k >= 3: ceil(9S/4) (18), not shrunk. (Powers of two suit
+    overlaps a neighbour and has k >= 6: ceil(9S/4) (18), not shrunk (with 3-5, e.g. in an
+    overlapping gas, it is sampled and shrunk like the others: gas 0.848 -> 0.878 of the bar
+    at 9.3 instead of 11.8 samples per texel; issue 13's lattices and molecules have k >= 6
+    everywhere). (Powers of two suit
     the Sobol' nets: at S = 7 the gas and the mixture missed the bar, 1.006 and 0.999, where 8
     gives 0.85 and 0.87.) The split estimator
     pools the far light over 3x3 texels and integrates a few neighbours' caps exactly, which
@@ -119,7 +122,7 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
         ov = overlapping(acc, nb, start, stop)
         out[k >= 3] = -(-5 * s // 4)
         out[k >= 6] = 2 * s
-        out[ov & (k >= 3)] = -(-9 * s // 4)
+        out[ov & (k >= 6)] = -(-9 * s // 4)
     elif recipe.counts == "neighbours":
         k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
         ov = overlapping(acc, nb, start, stop)
@@ -165,13 +168,15 @@ def max_count(recipe: Recipe) -> int:
 def particle_denoise(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) -> np.ndarray:
     """The shrinkage kappa of particles [start, stop), (stop-start,) float64: the recipe's
     ``denoise``, except 0, under the "neighbours" rule, for a particle that overlaps a
-    neighbour and has 3 or more in its AO list (measured on issue 13's references: shrinking
-    those made the light away from the intersection curves of a lattice 0.006 darker and the
-    bias near them 0.003 brighter; docs/baking.md)."""
+    neighbour and has 3 or more in its AO list (6 or more under the split estimator)
+    (measured on issue 13's references: shrinking those made the light away from the
+    intersection curves of a lattice 0.006 darker and the bias near them 0.003 brighter;
+    docs/baking.md)."""
     out = np.full(stop - start, float(recipe.denoise), np.float64)
     if recipe.counts == "neighbours":
         k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
-        out[overlapping(acc, nb, start, stop) & (k >= 3)] = 0.0
+        kmin = 6 if recipe.ao_estimator == "split" else 3  # see particle_counts
+        out[overlapping(acc, nb, start, stop) & (k >= kmin)] = 0.0
     return out
 
 
