@@ -178,3 +178,23 @@ def test_session_8_store_resumes_with_its_own_sampling(tmp_path):
     new = create(tmp_path / "new.zarr", scene)
     bake_to_store(new, AmbientOcclusion(), 4, chunk_size=8, progress=False)
     assert open_store(new.path).plts(0, decode=False).params["ao_estimator"] == "split"
+
+
+def test_cli_ao_estimator(tmp_path, capsys):
+    from luxel.cli import main
+    from luxel.store import open as open_store
+
+    f = examples.cracked_block(3, 3, 2, seed=0)[0]
+    inp = tmp_path / "in.npz"
+    np.savez(inp, positions=f.positions, radii=f.radii)
+    assert main(["bake", str(inp), "-o", str(tmp_path / "r.zarr"), "--res", "4",
+                 "--ao-estimator", "rays", "-q"]) == 0
+    p = open_store(tmp_path / "r.zarr").plts(0, decode=False).params
+    assert p["samples"] == 24 and "ao_estimator" not in p
+    # Rerun with the defaults: continues with the store's own estimator, and says so.
+    assert main(["bake", str(inp), "-o", str(tmp_path / "r.zarr"), "--res", "4"]) == 0
+    assert "--ao-estimator rays" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["bake", str(inp), "-o", str(tmp_path / "d.zarr"), "--model", "di",
+              "--ao-estimator", "split", "-q"])
+    assert "--ao-estimator is for --model ao" in capsys.readouterr().err

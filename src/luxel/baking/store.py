@@ -224,6 +224,8 @@ def adopt_sampling(st, recipe: Recipe, frames: Sequence[int]) -> tuple[Recipe, s
         if adopted.denoise:
             what += f", shrinkage {adopted.denoise:g},"
         est = f" ({adopted.estimator})" if adopted.estimator else ""
+        if adopted.ao_estimator == "rays" and recipe.ao_estimator == "split":
+            est = " (ao_estimator='rays')"
         return adopted, (f"{st.where(k)} was started with {what} samples{est}; continuing "
                          "with those (give samples= or estimator= to choose, force=True to "
                          "start over)")

@@ -75,10 +75,11 @@ PARAMETER_FLAGS = {"force": "--force", "samples": "--samples", "estimator": "--e
                    "prepass_samples": "--prepass-samples", "resolution": "--res", "res": "--res",
                    "seed": "--seed", "sampler": "--sampler", "parametrization": "--parametrization",
                    "dtype": "--dtype", "chunk_size": "--chunk-size", "bounces": "--bounces",
-                   "albedo": "--albedo", "max_distance": "--max-distance"}
+                   "albedo": "--albedo", "max_distance": "--max-distance",
+                   "ao_estimator": "--ao-estimator"}
 #: Parameters named without a value (``leave prepass_samples out``): only those whose name
 #: cannot be a plain word of the message.
-_BARE = ("prepass_samples", "max_distance", "chunk_size")
+_BARE = ("prepass_samples", "max_distance", "chunk_size", "ao_estimator")
 _NAMED = re.compile(r"(?<![\w-])(" + "|".join(sorted(PARAMETER_FLAGS, key=len, reverse=True))
                     + r")=(True|'[^']*'|[^\s;,)]+|(?=[\s;,)]|$))")
 _BARE_RE = re.compile(r"(?<![\w=-])(" + "|".join(_BARE) + r")(?![\w=])")

@@ -40,6 +40,10 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
     p.add_argument("--denoise", type=float, default=None, metavar="KAPPA",
                    help="texel-space shrinkage after sampling (ao: default 0.5 without "
                         "--samples, else 0: the plain means; di: default 0)")
+    p.add_argument("--ao-estimator", choices=["split", "rays"], default=None,
+                   help="ao: split (the default without --samples, --counts, --denoise: near "
+                        "caps and far rays apart) or rays (each texel its own samples' mean: "
+                        "every bake before session 9)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--frames", default=None, help="frame K or range A:B[:STEP] (default: all)")
     p.add_argument("--dtype", choices=["uint8", "float16"], default="uint8",
@@ -82,6 +86,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--estimator and --prepass-samples are for --model di")
     if args.model == "di" and args.counts is not None:
         raise UsageError("--counts is for --model ao")
+    if args.model == "di" and args.ao_estimator is not None:
+        raise UsageError("--ao-estimator is for --model ao")
     opts = {} if args.radius is None else {"radius": args.radius}
     if args.format:
         opts["format"] = args.format
@@ -90,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         # Checked before anything is read or written.
         recipe = Recipe(model, args.res, args.samples, args.estimator, args.prepass_samples,
-                        args.seed, args.parametrization, args.sampler, args.counts, args.denoise)
+                        args.seed, args.parametrization, args.sampler, args.counts, args.denoise,
+                        args.ao_estimator)
         cl = None
         spec = cluster_of(args)
         if spec is not None:
@@ -138,7 +145,7 @@ def _bake(args: argparse.Namespace, st, recipe, cl) -> int:
                              f"{st.n_frames})")
         ks = list(range(st.n_frames)) if frames is None else frames
         if not args.force and (args.samples, args.estimator, args.prepass_samples, args.counts,
-                               args.denoise) == (None, None, None, None, None):
+                               args.denoise, args.ao_estimator) == (None,) * 6:
             recipe, note = adopt_sampling(st, recipe, ks)
             if note and not args.quiet:
                 print(f"luxel: {in_flags(note)}", file=sys.stderr)
