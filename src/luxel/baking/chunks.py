@@ -96,10 +96,10 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
     * k < 3: S (24), shrunk whether it overlaps a neighbour or not.
 
     Under the split estimator (``recipe.ao_estimator == "split"``, the default since session
-    9, S = 8): k < 3: S (8); 3 <= k <= 5: ceil(5S/4) (10); k >= 6: 2S (16); a particle that
-    overlaps a neighbour and has k >= 6: ceil(9S/4) (18), not shrunk (with 3-5, e.g. in an
-    overlapping gas, it is sampled and shrunk like the others: gas 0.848 -> 0.878 of the bar
-    at 9.3 instead of 11.8 samples per texel; issue 13's lattices and molecules have k >= 6
+    9, S = 8): k < 3: S (8); 3 <= k <= 5: ceil(5S/4) (10); k >= 6: 2S (16), a particle that
+    overlaps a neighbour and has k >= 6 not shrunk (:func:`particle_denoise`; with 3-5, e.g.
+    in an overlapping gas, it is shrunk like the others: gas 0.848 -> 0.878 of the bar at 9.3
+    instead of 11.8 samples per texel; issue 13's lattices and molecules have k >= 6
     everywhere). (Powers of two suit
     the Sobol' nets: at S = 7 the gas and the mixture missed the bar, 1.006 and 0.999, where 8
     gives 0.85 and 0.87.) The split estimator
@@ -119,10 +119,8 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
     out = np.full(stop - start, s, np.int64)
     if recipe.counts == "neighbours" and recipe.ao_estimator == "split":
         k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
-        ov = overlapping(acc, nb, start, stop)
         out[k >= 3] = -(-5 * s // 4)
         out[k >= 6] = 2 * s
-        out[ov & (k >= 6)] = -(-9 * s // 4)
     elif recipe.counts == "neighbours":
         k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
         ov = overlapping(acc, nb, start, stop)
@@ -161,7 +159,7 @@ def max_count(recipe: Recipe) -> int:
     if recipe.counts != "neighbours":
         return recipe.samples
     if recipe.ao_estimator == "split":
-        return -(-9 * recipe.samples // 4)
+        return 2 * recipe.samples
     return -(-7 * recipe.samples // 6)
 
 

@@ -99,8 +99,8 @@ class Recipe:
         parameters without it mean "rays" (:meth:`from_params`). Other models: None.
 
     With ``samples``, ``counts`` and ``denoise`` all None, ambient occlusion takes the
-    default sampling: the split estimator at 8 / 10 / 16 samples by neighbours (18, unshrunk,
-    for a partly buried particle with 6 or more), shrinkage 0.5 (with ``ao_estimator="rays"``:
+    default sampling: the split estimator at 8 / 10 / 16 samples by neighbours, shrinkage
+    0.5 (none for a partly buried particle with 6 or more) (with ``ao_estimator="rays"``:
     session 8's 24 / 20 / 16, shrinkage 0.5); a recipe that gives
     only ``samples`` is the plain estimator (every texel the plain mean of that many
     samples), as before these fields existed. A store's recorded parameters without
