@@ -23,11 +23,13 @@ from .._sampling import sobol_table
 from .._sphere import PARAMETRIZATIONS
 from ..accel._neighbours import Neighbours, build_neighbours, empty_neighbours
 from ..errors import BakeError
+from ._ao_split import ao_split_chunk
 from ._buried import LAMBDA, LAMBDA_PER_SAMPLE
 from ._kernels import (SAMPLER_RANDOM, SAMPLER_SOBOL, Light, Sampling, ao_chunk, di_chunk,
                        gather_chunk)
 from .models import AmbientOcclusion, DiffuseInterreflection, Model
 from .recipe import Recipe
+from .walk import AOLists, ao_lists, ao_walk
 
 __all__ = ["Chunk", "PARALLEL_CHUNK", "NEIGHBOUR_REACH", "Progress", "Sink", "as_prepass",
            "bake_chunk", "bake_one", "chunk_textures", "di_particle_counts",
@@ -58,12 +60,16 @@ def _table(samples: int) -> np.ndarray:
     return t
 
 
-def neighbours_for(acc, model: Model | None = None) -> Neighbours:
+def neighbours_for(acc, model: Model | None = None) -> Neighbours | AOLists:
     """Neighbour lists for the bake's secondary rays; empty lists when they cannot help
-    (very disparate radii)."""
+    (very disparate radii). For ambient occlusion an :class:`~luxel.baking.walk.AOLists`:
+    the lists (the same fields) and the structure its escaping rays walk."""
     reach = NEIGHBOUR_REACH[model.name] if model is not None else 1.0
     nb = build_neighbours(acc.centers, acc.radii, reach * float(np.mean(acc.radii)))
-    return nb if nb is not None else empty_neighbours(len(acc.radii))
+    nb = nb if nb is not None else empty_neighbours(len(acc.radii))
+    # AO's rays that no neighbour stops walk a structure of their own (walk.py), built once
+    # per frame with the lists; the same bits as walking acc.
+    return ao_lists(acc, nb) if isinstance(model, AmbientOcclusion) else nb
 
 
 def overlapping(acc, nb: Neighbours, start: int, stop: int) -> np.ndarray:
@@ -90,6 +96,18 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
     * 3 <= k <= 5: ceil(5S/6) (20), or ceil(7S/6) (28), not shrunk, if it overlaps one;
     * k < 3: S (24), shrunk whether it overlaps a neighbour or not.
 
+    Under the split estimator (``recipe.ao_estimator == "split"``, the default since session
+    9, S = 8): k < 3: S (8); 3 <= k <= 5: ceil(5S/4) (10); k >= 6: 2S (16), a particle that
+    overlaps a neighbour and has k >= 6 not shrunk (:func:`particle_denoise`; with 3-5, e.g.
+    in an overlapping gas, it is shrunk like the others: gas 0.848 -> 0.878 of the bar at 9.3
+    instead of 11.8 samples per texel; issue 13's lattices and molecules have k >= 6
+    everywhere). (Powers of two suit
+    the Sobol' nets: at S = 7 the gas and the mixture missed the bar, 1.006 and 0.999, where 8
+    gives 0.85 and 0.87.) The split estimator
+    pools the far light over 3x3 texels and integrates a few neighbours' caps exactly, which
+    gives sparse particles most of their precision for free; dense ones, whose light is
+    mostly near caps that overlap, gain less (docs/baking.md, "The split estimator").
+
     Shrinking a partly buried particle with many neighbours (a packing, a molecule) made the
     light away from its intersection curves darker (issue 13: :func:`particle_denoise`), so
     those take the counts that meet the quality bar with plain means; a partly buried
@@ -100,7 +118,11 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
     particle counts as isolated: S."""
     s = recipe.samples
     out = np.full(stop - start, s, np.int64)
-    if recipe.counts == "neighbours":
+    if recipe.counts == "neighbours" and recipe.ao_estimator == "split":
+        k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
+        out[k >= 3] = -(-5 * s // 4)
+        out[k >= 6] = 2 * s
+    elif recipe.counts == "neighbours":
         k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
         ov = overlapping(acc, nb, start, stop)
         out[k >= 3] = -(-5 * s // 6)
@@ -110,12 +132,39 @@ def particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) 
     return out
 
 
+#: The split estimator integrates the near caps exactly for a particle with a neighbour within
+#: this gap of its surface (in mean radii; 0: overlapping ones only), where a near cap is large
+#: enough for its direction noise to matter (the exact integral costs ~110 ns per sample,
+#: about a far ray's walk).
+EXACT_GAP = 0.0
+
+
+def particle_exact(acc, nb: Neighbours, start: int, stop: int) -> np.ndarray:
+    """(stop-start,) bool: the particles [start, stop) whose near caps the split estimator
+    integrates exactly where they are disjoint (``_ao_split``): those with a neighbour
+    within :data:`EXACT_GAP` mean radii of their surface (the kernel also asks for at most
+    ``_ao_split.EXACT_MAX`` neighbours). A pure function of the scene."""
+    s0, s1 = int(nb.start[start]), int(nb.start[stop])
+    d = np.sqrt(nb.dx[s0:s1] ** 2 + nb.dy[s0:s1] ** 2 + nb.dz[s0:s1] ** 2)
+    k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
+    rp = np.repeat(np.asarray(acc.radii[start:stop], np.float64), k)
+    gap = EXACT_GAP * float(np.mean(acc.radii, dtype=np.float64)) if len(acc.radii) else 0.0
+    close = d - rp - nb.r[s0:s1] < gap
+    out = np.zeros(stop - start, bool)
+    np.logical_or.at(out, np.repeat(np.arange(stop - start), k), close)
+    return out
+
+
 def max_count(recipe: Recipe) -> int:
     """The most samples per texel :func:`particle_counts` (:func:`di_particle_counts`) gives
     any particle."""
     if recipe.counts == "overlaps":
         return -(-3 * recipe.samples // 2)
-    return -(-7 * recipe.samples // 6) if recipe.counts == "neighbours" else recipe.samples
+    if recipe.counts != "neighbours":
+        return recipe.samples
+    if recipe.ao_estimator == "split":
+        return 2 * recipe.samples
+    return -(-7 * recipe.samples // 6)
 
 
 def di_particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int,
@@ -151,13 +200,15 @@ def di_particle_counts(acc, nb: Neighbours, recipe: Recipe, start: int,
 def particle_denoise(acc, nb: Neighbours, recipe: Recipe, start: int, stop: int) -> np.ndarray:
     """The shrinkage kappa of particles [start, stop), (stop-start,) float64: the recipe's
     ``denoise``, except 0, under the "neighbours" rule, for a particle that overlaps a
-    neighbour and has 3 or more in its AO list (measured on issue 13's references: shrinking
-    those made the light away from the intersection curves of a lattice 0.006 darker and the
-    bias near them 0.003 brighter; docs/baking.md)."""
+    neighbour and has 3 or more in its AO list (6 or more under the split estimator)
+    (measured on issue 13's references: shrinking those made the light away from the
+    intersection curves of a lattice 0.006 darker and the bias near them 0.003 brighter;
+    docs/baking.md)."""
     out = np.full(stop - start, float(recipe.denoise), np.float64)
     if recipe.counts == "neighbours":
         k = np.diff(np.asarray(nb.start[start:stop + 1], np.int64))
-        out[overlapping(acc, nb, start, stop) & (k >= 3)] = 0.0
+        kmin = 6 if recipe.ao_estimator == "split" else 3  # see particle_counts
+        out[overlapping(acc, nb, start, stop) & (k >= kmin)] = 0.0
     return out
 
 
@@ -172,7 +223,7 @@ def fit_weight(recipe: Recipe, counts: np.ndarray | None) -> np.ndarray | float:
     count, as at 256 samples, where ``LAMBDA`` was chosen; a fixed lam at 16-24 samples weighs
     the curvature ~10x more and flattens the rise of the light away from a crease (too bright
     there: docs/baking.md, "Overlapping spheres")."""
-    if recipe.counts == "uniform" and recipe.denoise == 0.0:
+    if recipe.counts == "uniform" and recipe.denoise == 0.0 and recipe.ao_estimator != "split":
         return LAMBDA if counts is None else np.full(len(counts), LAMBDA, np.float64)
     if counts is None:
         return LAMBDA_PER_SAMPLE * recipe.samples
@@ -212,8 +263,16 @@ def chunk_textures(acc, recipe: Recipe, start: int, stop: int, nb: Neighbours | 
         counts = particle_counts(acc, nb, recipe, start, stop)
         lam = fit_weight(recipe, counts)
         kappa = particle_denoise(acc, nb, recipe, start, stop)
+        # Lists built elsewhere (build_neighbours) walk what neighbours_for would (same bits).
+        walk = nb.walk if isinstance(nb, AOLists) else ao_walk(acc)
+        lists = nb.lists if isinstance(nb, AOLists) else nb
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            nrays = ao_chunk(acc, nb, start, stop, smp, md, out, counts, lam, kappa)
+            if recipe.ao_estimator == "split":
+                exact = particle_exact(acc, lists, start, stop)
+                nrays = ao_split_chunk(walk, lists, start, stop, smp, md, out, counts, lam,
+                                       kappa, exact)
+            else:
+                nrays = ao_chunk(walk, lists, start, stop, smp, md, out, counts, lam, kappa)
         return out, int(nrays)
     rays = np.zeros(stop - start, np.int64)
     light = _light(model)
