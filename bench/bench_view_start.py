@@ -18,7 +18,10 @@ clock; same machine).
 
 ``--demo`` times ``luxel demo --no-browser`` instead (what ``make demo`` runs once the
 install is done; a fresh output folder each run): the address, the viewer's first frames,
-and when the demo's bake reported its first chunks (``/api/status``).
+and when the page's status poll (``/api/status``, every 0.7 s) saw the demo's bake's first
+preview chunk (``first_preview_s``: luxel/view/preview.py; or its first real chunk, for a
+version without a preview) and its first real chunk (``first_chunk_s``). ``--chunk`` does
+the same for ``luxel view FILE`` (e.g. ``-- --bake di``).
 
 ``--src DIR`` runs the viewer from another checkout's ``src`` (PYTHONPATH), so that an old
 and a new version can be interleaved under the same load; the server's warm-up report
@@ -74,7 +77,8 @@ def cpu_seconds(root: int) -> dict[str, float]:
 
 
 def one(file: Path | None, cache: Path, size: str, keep_store: bool, extra: list[str],
-        src: Path | None = None, until_ready: bool = False) -> dict:
+        src: Path | None = None, until_ready: bool = False, bake_chunk: bool = False,
+        shots: Path | None = None) -> dict:
     """One start: ``luxel view FILE`` (or ``luxel demo`` when ``file`` is None)."""
     from playwright.sync_api import sync_playwright
 
@@ -143,13 +147,22 @@ def one(file: Path | None, cache: Path, size: str, keep_store: bool, extra: list
             # if it was by the first server frame (the fused kernels may compile for
             # minutes after it; the first frames do not wait for them).
             ready = warm.get("seconds") if warm.get("ready") else None
-            chunk = None
-            if file is None:  # the demo: until its bake has a chunk in the viewer
-                page.wait_for_function(
-                    "(() => { const b = window.luxel.status().bake;"
-                    " return b && b.frames[0].chunks_done > 0; })()", timeout=600_000,
-                    polling=100)
-                chunk = round(time.time() - t0, 2)
+            chunk = preview = None
+            if file is None or bake_chunk:
+                # Until the bake has a chunk in the viewer (as the page's status poll sees
+                # it, every 0.7 s): the first preview chunk (luxel/view/preview.py) and the
+                # first chunk of the real bake.
+                end = time.time() + 600
+                while chunk is None and time.time() < end:
+                    b = page.evaluate("window.luxel.status().bake")
+                    f = b and b["frames"][0]
+                    if f and preview is None and (f.get("preview_chunks_done") or f["chunks_done"]):
+                        preview = round(time.time() - t0, 2)
+                    if f and f["chunks_done"] > 0:
+                        chunk = round(time.time() - t0, 2)
+                    time.sleep(0.1)
+                if shots is not None:
+                    page.screenshot(path=str(shots / f"chunk-{int(time.time())}.png"))
         finally:
             proc.terminate()
             proc.wait(timeout=20)
@@ -158,7 +171,8 @@ def one(file: Path | None, cache: Path, size: str, keep_store: bool, extra: list
                 shutil.rmtree(out, ignore_errors=True)
     return {"url_s": round(t_url - t0, 2), "first_frame_s": round(t_first - t0, 2),
             "first_server_frame_s": None if t_server is None else round(t_server - t0, 2),
-            "server_ready_s": ready, "render": render, "first_chunk_s": chunk, "cpu_s": cpu,
+            "server_ready_s": ready, "render": render, "first_preview_s": preview,
+            "first_chunk_s": chunk, "cpu_s": cpu,
             "page_s": page_t,
             "warmup": {k: warm.get(k) for k in ("steps", "compiled", "seconds")}}
 
@@ -178,6 +192,11 @@ def main() -> None:
                          "compiled), so that the warm runs after it load every kernel; else "
                          "it stops at the first frame (the fused kernels then compile during "
                          "the next start)")
+    ap.add_argument("--chunk", action="store_true",
+                    help="with FILE: also wait for the background bake's first chunk (the "
+                         "demo always does)")
+    ap.add_argument("--shots", type=Path, default=None,
+                    help="a folder for a screenshot of the page at the bake's first chunk")
     ap.add_argument("extra", nargs="*", help="more `luxel view` options (after --)")
     a = ap.parse_args()
     if (a.file is None) != a.demo:
@@ -187,7 +206,8 @@ def main() -> None:
     for run in a.runs.split(","):
         extra = a.extra + (["--render", a.render] if a.render else [])
         r = one(None if a.demo else a.file.resolve(), cache, a.size, a.keep_store, extra,
-                a.src, until_ready=a.ready and run == "cold")
+                a.src, until_ready=a.ready and run == "cold", bake_chunk=a.chunk,
+                shots=a.shots)
         print(f"{run}: {r} (load {os.getloadavg()[0]:.1f})", flush=True)
 
 

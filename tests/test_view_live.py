@@ -222,3 +222,95 @@ def test_bake_child_follows_the_order_and_gives_the_same_bits(tmp_path):
     bake_to_store(ref, AmbientOcclusion(), samples=8, chunk_size=128, progress=False)
     np.testing.assert_array_equal(luxel.store.open(st.path).plts(0, decode=False).textures,
                                   ref.plts(0, decode=False).textures)
+
+
+def test_preview_options_keep_the_model_and_replace_the_sampling():
+    from luxel.view.preview import gathers, kernels_of, preview_options
+
+    assert preview_options(["--samples", "16", "--force", "--albedo", "0.5", "--res", "8",
+                            "--chunk-size", "512"], 1) == [
+        "--albedo", "0.5", "--res", "8", "--estimator", "path", "--samples", "1"]
+    assert preview_options(["--mystery", "3"], 1) is None  # unknown: no preview
+    assert gathers("di", []) and not gathers("di", ["--estimator", "path"])
+    assert not gathers("ao", [])
+    assert kernels_of("di", []) == ["di", "gather"] and kernels_of("ao", ["--samples", "4"]) == ["ao"]
+
+
+def test_preview_fills_in_where_the_real_bake_has_no_chunk(tmp_path):
+    from luxel.view import live, preview
+    from luxel.view.data import Source
+
+    scene = luxel.examples.cracked_block(8, 8, 5, seed=0)
+    n, res, cs = len(scene[0]), 4, 100
+    st = luxel.store.create(tmp_path / "s.zarr", scene)
+    pv = preview.Previews(st)
+    try:
+        ps = luxel.store.open(pv.path(0), mode="r+")
+        assert ps.frame_n(0) == n
+        pw = ps.begin_bake(0, {"model": "di", "estimator": "path"}, n=n, res=res,
+                           chunk_size=cs, scale=2.0)
+        for c in (0, 1):
+            pw.write_chunk(c, np.full((cs, res, res), 0.5, np.float32))
+        # Before the real bake begins: the preview alone, served as a bake in progress.
+        pt = live.partial_textures(st, 0)
+        assert pt.state[:3].tolist() == [1, 1, 0] and pt.done.sum() == 2 * cs
+        assert Source(st).reps(0) == ["raw"]
+        assert live.bake_status(st, 0)["complete"] is False
+        w = st.begin_bake(0, {"model": "di"}, n=n, res=res, chunk_size=cs, scale=2.0)
+        w.write_chunk(1, np.full((cs, res, res), 1.0, np.float32))
+        pt = live.partial_textures(st, 0)
+        assert pt.state[:3].tolist() == [1, 2, 0]
+        real = st.plts(0, allow_incomplete=True, decode=False).textures
+        pcodes = ps.plts(0, allow_incomplete=True, decode=False).textures
+        np.testing.assert_array_equal(pt.codes[:cs], pcodes[:cs])  # preview where not baked
+        np.testing.assert_array_equal(pt.codes[cs:2 * cs], real[cs:2 * cs])  # the real bake
+        assert not pt.done[2 * cs:3 * cs].any()
+        meta = Source(st).textures(0, "raw").meta()["partial"]
+        assert meta["chunks_done"] == 1 and meta["state"][:3] == "120"
+        pv.drop(0)  # gone: the real bake alone
+        assert live.partial_textures(st, 0).state[:3].tolist() == [0, 2, 0]
+    finally:
+        pv.close()
+    # A preview stored otherwise (another scale) is never mixed in.
+    pv = preview.Previews(st)
+    try:
+        ps = luxel.store.open(pv.path(0), mode="r+")
+        ps.begin_bake(0, {"model": "di"}, n=n, res=res, chunk_size=cs, scale=3.0).write_chunk(
+            0, np.zeros((cs, res, res), np.float32))
+        assert live.partial_textures(st, 0).state[:3].tolist() == [0, 2, 0]
+    finally:
+        pv.close()
+    assert not pv._dir.exists()
+
+
+def test_di_view_shows_a_preview_first_and_ends_in_the_one_shot_bits(tmp_path):
+    from luxel.baking import DiffuseInterreflection, Recipe, bake_to_store
+    from luxel.view import ViewServer, preview
+    from luxel.view.live import store_for
+
+    file = write_block(tmp_path / "small.npz", (12, 12, 8))
+    st = store_for(file)
+    opts = ("--samples", "4", "--prepass-samples", "2", "--chunk-size", "256")
+    seen = []
+    with ViewServer(st, bake="di", bake_options=opts) as srv:
+        t0 = time.time()
+        while time.time() - t0 < 300:
+            f = _status(srv.url)["bake"]["frames"][0]
+            seen.append((f.get("preview_chunks_done"), f["chunks_done"], f["n_chunks"]))
+            if f["complete"]:
+                break
+            time.sleep(0.1)
+        assert f["complete"], seen
+        tmp = srv.bake._previews._dir
+        t1 = time.time()  # dropped once the real bake is done (when its child has exited)
+        while preview.preview_status(st, 0) is not None and time.time() - t1 < 30:
+            time.sleep(0.1)
+        assert preview.preview_status(st, 0) is None
+    assert tmp is not None and not tmp.exists()  # and removed
+    n_chunks = -(-st.frame_n(0) // 256)
+    # The whole preview was shown before the real bake's first chunk.
+    assert (n_chunks, 0, n_chunks) in seen, seen
+    ref = luxel.store.create(tmp_path / "ref.zarr", luxel.io.read(file))
+    bake_to_store(ref, Recipe(DiffuseInterreflection(), 16, 4, "gather", 2), progress=False)
+    np.testing.assert_array_equal(luxel.store.open(st.path).plts(0, decode=False).textures,
+                                  ref.plts(0, decode=False).textures)

@@ -63,9 +63,10 @@ def run(args: argparse.Namespace) -> int:
                 bake="di", bake_options=("--samples", str(DEMO_SAMPLES), "--force"),
                 warm_workers=workers)
     try:
-        # The demo's own images once the viewer can draw (until then the cores compile the
-        # viewer's first frame; the images' kernels would delay it), while the bake runs.
-        srv.warmup.first.wait()
+        # The demo's own images once every kernel of the viewer is in (they use its fused
+        # kernels: compiled here, beside the workers, they would hold this process's GIL
+        # and take the cores from the viewer's first frames and the bake's first chunks).
+        srv.warmup.ready.wait()
         _phong_images(out)
         if srv.bake is None or srv.bake.wait():
             _plt_images(path, out, args.quiet)

@@ -70,9 +70,10 @@ class Textures:
     coef: np.ndarray | None = None
     lo: np.ndarray | None = None
     hi: np.ndarray | None = None
-    #: a bake in progress: (chunks done, chunks, chunk size); particles not done have
-    #: tile PENDING_TILE
-    partial: tuple[int, int, int] | None = None
+    #: a bake in progress: (chunks done, chunks, chunk size[, state]); particles not done
+    #: have tile PENDING_TILE; ``state``: a digit per chunk, 0 pending, 1 preview (a
+    #: texture that the real bake's will replace), 2 baked
+    partial: tuple | None = None
 
     def meta(self) -> dict[str, Any]:
         """JSON description for the client."""
@@ -84,6 +85,8 @@ class Textures:
         if self.partial is not None:
             d["partial"] = {"chunks_done": self.partial[0], "n_chunks": self.partial[1],
                             "chunk_size": self.partial[2]}
+            if len(self.partial) > 3:
+                d["partial"]["state"] = self.partial[3]
         if self.coef is not None:
             d["k"] = int(len(self.tiles) - 1)
             d["stride"] = int(self.coef.shape[1])
@@ -208,7 +211,9 @@ class Source:
         """Texture representations of frame ``k`` the viewer can show: ``raw`` first."""
         if self.store is None:
             return []
-        st = self.store.plt_status(k)
+        from .live import bake_status
+
+        st = bake_status(self.store, k)  # the preview's before the real bake begins
         out = []
         if st is not None and not st.get("complete"):
             return ["raw"]  # a bake in progress: its finished chunks, the rest Phong-lit
@@ -234,6 +239,10 @@ class Source:
                 st = self.store.plt_status(j)
                 parts.append(None if st is None else (st.get("created"), st.get("finished"),
                                                       st.get("bake_id"), st.get("chunks_done")))
+                if st is None or not st.get("complete"):
+                    from .preview import stamp
+
+                    parts.append(stamp(self.store, j))  # a preview's chunks (live.py)
                 for name in self.store.reps(j):
                     parts.append((name, self._rep_created(j, name)))
         else:
@@ -268,7 +277,9 @@ class Source:
             n = self.store.frame_n(k) if self.store is not None else len(self.scene[k])
             d: dict[str, Any] = {"n": int(n), "reps": self.reps(k)}
             if d["reps"]:
-                st = self.store.plt_status(k)
+                from .live import bake_status
+
+                st = bake_status(self.store, k)
                 d["complete"] = bool(st["complete"])
                 d["res"] = int(st["res"])
                 d["parametrization"] = str(st["params"].get("parametrization", "latlong"))
@@ -328,11 +339,11 @@ class Source:
         tile = np.where(pt.done, np.arange(n, dtype=np.uint32), np.uint32(PENDING_TILE))
         u8 = pt.codes.dtype == np.uint8
         cs = int(st["chunk_size"])
-        done = int(np.count_nonzero(pt.done[::cs]))  # a chunk's first particle: its flag
+        done = int(np.count_nonzero(pt.state == 2))  # chunks of the real bake
         return Textures("atlas", int(st["res"]), str(st["params"].get("parametrization", "latlong")),
                         pt.codes if u8 else pt.codes.astype(np.float16), tile.astype(np.uint32),
                         pt.factor if u8 else 1.0,
-                        partial=(done, int(st["n_chunks"]), cs))
+                        partial=(done, int(st["n_chunks"]), cs, "".join(map(str, pt.state))))
 
     def _load_textures(self, k: int, rep: str) -> Textures:
         from ..compress.store import load_rep

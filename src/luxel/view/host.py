@@ -64,15 +64,12 @@ class ViewServer:
         return f"http://{h}:{self.port}/"
 
     def _begin(self) -> None:
-        # The first frame's kernels first, then the bake (it would take half the cores from
-        # the compiler); the fused kernels go on compiling beside the bake.
+        # The first frame's kernels first, then the bake's children (they would take half
+        # the cores from the compiler); the bake's own kernels, when not cached, compile
+        # from now on at a lower priority (luxel.view.preview), the fused kernels after them.
         self.warmup.start()
-        if self.bake is not None:
-            def later() -> None:
-                self.warmup.first.wait()
-                if not self._stopping:
-                    self.bake.start()
-            threading.Thread(target=later, daemon=True).start()
+        if self.bake is not None and not self._stopping:
+            self.bake.start(after=self.warmup.first)
 
     def start(self) -> "ViewServer":
         """Serve in a daemon thread; returns once the server accepts connections (the

@@ -87,14 +87,27 @@ class LiveBake:
     options : more ``luxel bake`` options (e.g. ``["--samples", "16"]``)
     nice : niceness added to the child (it yields the cores to the server's renders)
     quiet : no progress output from the child
+    preview : samples per texel of the preview pass of a gathering DI bake (see
+        :mod:`luxel.view.preview`; None: ``PREVIEW_SAMPLES``; 0: no preview); AO and
+        path-traced DI have none (their first chunk comes after one chunk of work)
     """
 
     def __init__(self, store, model: str = "ao", options: "list[str] | tuple[str, ...]" = (),
-                 nice: int = 0, quiet: bool = True) -> None:
+                 nice: int = 0, quiet: bool = True, preview: int | None = None) -> None:
+        from .preview import PREVIEW_SAMPLES, Previews, gathers, preview_options
+
         if model not in MODELS:
             raise ValueError(f"bake model must be one of {', '.join(MODELS)}, got {model!r}")
         self.store, self.model, self.nice, self.quiet = store, model, int(nice), quiet
         self.options = [str(o) for o in options]
+        samples = PREVIEW_SAMPLES if preview is None else int(preview)
+        #: the preview's ``luxel bake`` options (None: no preview)
+        self.preview_options = (preview_options(self.options, samples)
+                                if samples > 0 and gathers(model, self.options) else None)
+        self.preview_samples = samples if self.preview_options is not None else 0
+        self._previews = Previews(store)
+        self._ahead: list[subprocess.Popen] = []  # the kernels compiled ahead
+        self._what: str | None = None  # "preview" or "bake": what the child does
         self._lock = threading.Lock()
         self._want: int | None = None
         self._proc: subprocess.Popen | None = None
@@ -110,12 +123,42 @@ class LiveBake:
         self._order: dict[int, list[int]] = {}  # the order each frame's child was given
 
     # -- control ------------------------------------------------------------------------
-    def start(self) -> "LiveBake":
-        """Start baking in the background (returns at once)."""
+    def start(self, after: threading.Event | None = None) -> "LiveBake":
+        """Start baking in the background (returns at once). ``after``: the bake's children
+        start once it is set (the viewer's first frame); the bake's kernels, when not
+        cached, are compiled from now on beside it (:mod:`luxel.view.preview`)."""
         self.started = time.time()
-        self._thread = threading.Thread(target=self._loop, name="luxel-live-bake", daemon=True)
+        self._thread = threading.Thread(target=self._run, args=(after,), name="luxel-live-bake",
+                                        daemon=True)
         self._thread.start()
         return self
+
+    def _run(self, after: threading.Event | None) -> None:
+        from .preview import cold, spawn_ahead
+
+        try:
+            kernels = cold(self.model, self.options)
+            k = self._next_frame()
+            if kernels and k is not None:
+                procs = spawn_ahead(self.store.path, k, self.model, self.options, kernels)
+                with self._lock:
+                    self._ahead = procs
+                    if self._stopped:
+                        self._signal_locked(signal.SIGTERM)
+                    elif self._paused:
+                        self._signal_locked(signal.SIGSTOP)
+            while after is not None and not after.wait(0.2):
+                if self._stopped:
+                    return
+            for p in self._ahead:  # the bake's children would compile the same kernels
+                while p.poll() is None and not self._stopped:
+                    with contextlib.suppress(subprocess.TimeoutExpired):
+                        p.wait(timeout=0.2)
+            with self._lock:
+                self._ahead = []
+            self._loop()
+        finally:
+            self._previews.close()
 
     def want(self, k: int) -> None:
         """Bake frame ``k`` next (the page moved to it); a child baking another frame is
@@ -127,7 +170,8 @@ class LiveBake:
             proc, frame = self._proc, self._frame
         if proc is not None and frame is not None and frame != k and k in frames_to_bake_one(
                 self.store, k):
-            self._signal(signal.SIGTERM)
+            with self._lock:
+                self._signal_locked(signal.SIGTERM, ahead=False)
 
     @contextlib.contextmanager
     def paused(self) -> Iterator[None]:
@@ -154,26 +198,28 @@ class LiveBake:
         """Stop the child (what it finished is in the store) and the background thread."""
         self._stopped = True
         self._signal(signal.SIGTERM)
-        proc = self._proc
-        if proc is not None:
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+        for proc in [self._proc, *self._ahead]:
+            if proc is not None:
+                try:
+                    proc.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
         if self._thread is not None:
             self._thread.join(timeout=5)
+        self._previews.close()
 
     def _signal(self, sig: int) -> None:
         with self._lock:
             self._signal_locked(sig)
 
-    def _signal_locked(self, sig: int) -> None:
-        p = self._proc
-        if p is not None and p.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                p.send_signal(sig)
-                if sig == signal.SIGTERM:
-                    p.send_signal(signal.SIGCONT)  # a stopped process must run to exit
+    def _signal_locked(self, sig: int, ahead: bool = True) -> None:
+        """Signal the child (and the compile-ahead processes unless ``ahead`` is False)."""
+        for p in [self._proc, *(self._ahead if ahead else ())]:
+            if p is not None and p.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    p.send_signal(sig)
+                    if sig == signal.SIGTERM:
+                        p.send_signal(signal.SIGCONT)  # a stopped process must run to exit
 
     # -- the loop -----------------------------------------------------------------------
     def _next_frame(self) -> int | None:
@@ -203,9 +249,26 @@ class LiveBake:
 
         return int(CHUNK_SIZE)
 
-    def _command(self, k: int) -> list[str]:
-        bake = ["bake", str(self.store.path), "--frames", str(k), *MODELS[self.model],
-                *self.options] + (["--quiet"] if self.quiet else [])
+    def _wants_preview(self, k: int) -> bool:
+        """Whether frame ``k`` is previewed first: a gathering DI bake with no final chunk
+        of the frame done, whose preview is not complete (or failed)."""
+        if self.preview_options is None or k in self._previews.failed:
+            return False
+        st = self.store.plt_status(k)
+        if st is not None and int(st.get("chunks_done", 0)):
+            return False
+        pst = self._previews.status(k)
+        return pst is None or not pst.get("complete")
+
+    def _command(self, k: int, what: str = "bake") -> list[str]:
+        if what == "preview":
+            assert self.preview_options is not None
+            # The real bake's chunking: its chunks replace the preview's one for one.
+            bake = ["bake", str(self._previews.path(k)), "--frames", "0", *MODELS[self.model],
+                    *self.preview_options, "--chunk-size", str(self.chunk_size(k)), "--quiet"]
+        else:
+            bake = ["bake", str(self.store.path), "--frames", str(k), *MODELS[self.model],
+                    *self.options] + (["--quiet"] if self.quiet else [])
         order = None
         if self.order is not None:
             try:
@@ -235,7 +298,15 @@ class LiveBake:
                     ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
 
             out = subprocess.DEVNULL if self.quiet else None
-            cmd = self._command(k)  # not under the lock: the order renders a small view
+            what = "preview" if self._wants_preview(k) else "bake"
+            try:
+                # not under the lock: the order renders a small view
+                cmd = self._command(k, what)
+            except Exception:  # noqa: BLE001 - the preview store could not be made
+                if what != "preview":
+                    raise
+                self._previews.failed.add(k)
+                continue
             with self._lock:
                 if self._stopped:
                     return
@@ -244,7 +315,7 @@ class LiveBake:
                     # stop): choose again rather than bake the frame it left first.
                     if self._next_frame_locked() != k:
                         continue
-                self._frame = k
+                self._frame, self._what = k, what
                 self._proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.PIPE,
                                               preexec_fn=lower)
                 if self._paused:
@@ -252,7 +323,13 @@ class LiveBake:
             _, err = self._proc.communicate()
             rc = self._proc.returncode
             with self._lock:
-                self._proc, self._frame = None, None
+                self._proc, self._frame, self._what = None, None, None
+            if what == "preview":
+                if rc != 0 and rc != -signal.SIGTERM and not self._stopped:
+                    self._previews.failed.add(k)  # no preview then: the real bake goes on
+                continue
+            if not frames_to_bake_one(self.store, k):
+                self._previews.drop(k)  # the real textures everywhere now
             if rc != 0 and rc != -signal.SIGTERM and not self._stopped:
                 # A bake that fails (e.g. another bake's parameters already in the store)
                 # is reported on the page, not retried forever.
@@ -271,10 +348,18 @@ class LiveBake:
                          complete=bool(st["complete"]))
                 if st.get("prepass"):
                     d["prepass_chunks_done"] = int(st.get("prepass_chunks_done", 0))
+            pst = None if d["complete"] else self._previews.status(k)
+            if pst is not None:  # the preview, held apart: chunks not replaced yet
+                d["preview_chunks_done"] = int(pst["chunks_done"])
+                d["preview_samples"] = self.preview_samples
+                if d["n_chunks"] is None:
+                    d["n_chunks"] = int(pst["n_chunks"])
             if k in self._failed:
                 d["error"] = self._failed[k]
             frames.append(d)
-        return {"model": self.model, "baking": self._frame, "paused": self._paused > 0,
+        return {"model": self.model, "baking": self._frame, "doing": self._what,
+                "compiling": sum(p.poll() is None for p in self._ahead),
+                "paused": self._paused > 0,
                 "order": {str(k): v[:8] for k, v in self._order.items()},
                 "running": self._thread is not None and self._thread.is_alive(),
                 "seconds": None if self.started is None else round(time.time() - self.started, 1),
@@ -332,12 +417,18 @@ def frames_to_bake_one(store, k: int) -> list[int]:
 class PartialTextures:
     """The textures of one frame of an unfinished bake, as the viewer serves them.
 
-    ``codes`` (N, res, res) as stored (uint8 codes or float16), ``done`` (N,) bool, ``status``
-    the store's ``plt_status``; made by :func:`partial_textures`.
+    ``codes`` (N, res, res) as stored (uint8 codes or float16), ``done`` (N,) bool (a
+    texture to show: the real bake's, or the preview's where the real one has none),
+    ``status`` the store's ``plt_status`` (the preview's before the real bake begins),
+    ``state`` (n_chunks,) uint8 per chunk: 0 pending, 1 preview, 2 baked; made by
+    :func:`partial_textures`.
     """
 
-    def __init__(self, codes: np.ndarray, done: np.ndarray, status: dict) -> None:
+    def __init__(self, codes: np.ndarray, done: np.ndarray, status: dict,
+                 state: np.ndarray | None = None) -> None:
         self.codes, self.done, self.status = codes, done, status
+        cs = int(status["chunk_size"])
+        self.state = (np.where(done[::cs], 2, 0).astype(np.uint8) if state is None else state)
         self._plt = None
 
     @property
@@ -367,20 +458,58 @@ _CACHE: dict[tuple[str, int], tuple[tuple, PartialTextures]] = {}
 _CACHE_LOCK = threading.Lock()
 
 
-def partial_textures(store, k: int) -> PartialTextures | None:
-    """Frame ``k``'s unfinished bake (None when it has none or it is complete), re-read from
-    the store only when its done chunks changed (a read is ~0.3 s at 0.5M particles)."""
+def bake_status(store, k: int) -> dict | None:
+    """Frame ``k``'s ``plt_status``, or, before its real bake begins, that of its preview
+    (:mod:`luxel.view.preview`) once the preview has a chunk; None when neither."""
     st = store.plt_status(k)
-    if st is None or st.get("complete"):
+    if st is not None:
+        return st
+    from .preview import preview_status
+
+    pst = preview_status(store, k)
+    # Never "complete": only the real bake's end is (the page then loads the final set).
+    return dict(pst, complete=False) if pst is not None and int(pst["chunks_done"]) else None
+
+
+def partial_textures(store, k: int) -> PartialTextures | None:
+    """Frame ``k``'s unfinished bake (None when it has none or it is complete), with its
+    preview where the real bake has no chunk yet, re-read from the stores only when their
+    done chunks changed (a read is ~0.3 s at 0.5M particles)."""
+    from .preview import preview_textures, stamp as preview_stamp
+
+    st = store.plt_status(k)
+    if st is not None and st.get("complete"):
+        return None
+    pv_stamp = preview_stamp(store, k)
+    if st is None and pv_stamp is None:
         return None
     key = (str(store.path), k)
-    stamp = (st.get("created"), st.get("bake_id"), int(st["chunks_done"]))
+    stamp = (None if st is None else (st.get("created"), st.get("bake_id"),
+                                      int(st["chunks_done"])), pv_stamp)
     with _CACHE_LOCK:
         hit = _CACHE.get(key)
         if hit is not None and hit[0] == stamp:
             return hit[1]
-    baked = store.plts(k, allow_incomplete=True, decode=False)
-    pt = PartialTextures(baked.textures, np.asarray(baked.done, bool), st)
+    pv = preview_textures(store, k, st)
+    if st is None and pv is None:
+        return None
+    if st is not None:
+        baked = store.plts(k, allow_incomplete=True, decode=False)
+        codes, done = baked.textures, np.asarray(baked.done, bool)
+        cs = int(st["chunk_size"])
+        state = np.where(done[::cs], 2, 0).astype(np.uint8)
+        if pv is not None:
+            pcodes, pdone, _ = pv
+            use = pdone & ~done
+            if use.any():
+                codes = np.where(use[:, None, None], pcodes, codes)
+                state[(pdone[::cs] & ~done[::cs])] = 1
+                done = done | pdone
+        pt = PartialTextures(codes, done, st, state)
+    else:
+        codes, done, pst = pv
+        cs = int(pst["chunk_size"])
+        pt = PartialTextures(codes, done, pst, np.where(done[::cs], 1, 0).astype(np.uint8))
     with _CACHE_LOCK:
         for old in [c for c in _CACHE if c[0] == key[0] and c != key and len(_CACHE) >= 2]:
             del _CACHE[old]

@@ -332,6 +332,9 @@ def marked(key: str) -> bool:
 #: PLT kernels) wait until the server has loaded these, so that they do not take the cores
 #: from the first frame's compiling.
 FIRST = frozenset({"accel", "grid", "bricks", "encode", "ray-vis", "ray-shade"})
+#: Niceness a worker takes before the fused (``splat-*``) steps: they only make frames
+#: ~1.4x faster, so a background bake's kernels and chunks (luxel.view.preview) come first.
+LATE_NICE = 15
 
 
 def worker_main(argv: list[str] | None = None) -> int:
@@ -361,6 +364,9 @@ def worker_main(argv: list[str] | None = None) -> int:
         if held and key not in FIRST and not marked(key):
             sys.stdin.readline()
             held = False
+        if key.startswith("splat-") and not marked(key) and os.name == "posix":
+            with contextlib.suppress(OSError):
+                os.nice(max(0, LATE_NICE - os.nice(0)))
         fh = _locked(key)
         try:
             if not marked(key):

@@ -6,10 +6,15 @@
 // lit with Phong + shadows in plt mode.
 export const PENDING = 0xFFFFFFFE;
 
-// (n_chunks,) Uint8Array: 1 where the chunk is done (its first particle has a tile).
+// (n_chunks,) Uint8Array per chunk: 0 pending, 1 preview (textures the real bake replaces:
+// luxel/view/preview.py), 2 baked; from the server's `state` digits, else from the tiles
+// (a chunk's first particle has one).
 export function doneChunks(tile, meta) {
   const cs = meta.partial.chunk_size, n = tile.length, done = new Uint8Array(meta.partial.n_chunks);
-  for (let c = 0; c < done.length; c++) done[c] = c * cs < n && tile[c * cs] !== PENDING ? 1 : 0;
+  const st = meta.partial.state;
+  for (let c = 0; c < done.length; c++) {
+    done[c] = st ? st.charCodeAt(c) - 48 : (c * cs < n && tile[c * cs] !== PENDING ? 2 : 0);
+  }
   return done;
 }
 
@@ -19,7 +24,7 @@ export function newLayers(tile, meta, before, per) {
   const done = doneChunks(tile, meta), cs = meta.partial.chunk_size;
   const layers = new Set();
   for (let c = 0; c < done.length; c++) {
-    if (done[c] && !before[c]) {
+    if (done[c] > before[c]) {
       layers.add(Math.floor(c * cs / per));
       layers.add(Math.floor(Math.min(tile.length - 1, (c + 1) * cs - 1) / per));
     }
@@ -41,7 +46,10 @@ export function describeBake(b, frame, warmReady) {
   const pct = Math.floor(100 * f.chunks_done / f.n_chunks);
   const pre = f.prepass_chunks_done !== undefined && f.prepass_chunks_done < f.n_chunks
     ? ` (pre-pass ${f.prepass_chunks_done}/${f.n_chunks})` : '';
-  return `baking ${what}: ${f.chunks_done} / ${f.n_chunks} chunks (${pct} %)${pre}`;
+  const pv = f.preview_chunks_done !== undefined && f.chunks_done < f.n_chunks
+    ? `; preview at ${f.preview_samples} sample${f.preview_samples === 1 ? '' : 's'} per texel: ` +
+      `${f.preview_chunks_done} / ${f.n_chunks}` : '';
+  return `baking ${what}: ${f.chunks_done} / ${f.n_chunks} chunks (${pct} %)${pre}${pv}`;
 }
 
 // What the page waits for while the server warms up (/api/status "warmup").

@@ -327,7 +327,8 @@ async function pollStatus() {
         return;
       }
       if (infoChanged && menusChanged()) return;
-      const changed = !before || before.chunks_done !== f.chunks_done || before.complete !== f.complete;
+      const changed = !before || before.chunks_done !== f.chunks_done || before.complete !== f.complete
+        || before.preview_chunks_done !== f.preview_chunks_done;
       if (changed && S.mode === 'plt') {
         if (S.render === 'server') requestDraw();
         else if (live && live.k === S.frame) refreshLive(generation);
