@@ -158,6 +158,9 @@ def one(file: Path | None, cache: Path, size: str, keep_store: bool, extra: list
                     f = b and b["frames"][0]
                     if f and preview is None and (f.get("preview_chunks_done") or f["chunks_done"]):
                         preview = round(time.time() - t0, 2)
+                        if shots is not None:
+                            time.sleep(1.5)  # the page's next poll fetches and draws it
+                            page.screenshot(path=str(shots / f"preview-{int(time.time())}.png"))
                     if f and f["chunks_done"] > 0:
                         chunk = round(time.time() - t0, 2)
                     time.sleep(0.1)

@@ -37,11 +37,14 @@ def cpu_plt(store_path):
     return to_srgb8(img), hits >= 0
 
 
-@pytest.mark.parametrize("render", ["client", "server"])
-def test_plain_file_turns_from_phong_into_gi_while_watched(browser, tmp_path, render):
+@pytest.mark.parametrize("render,model", [("client", "ao"), ("server", "ao"), ("client", "di")])
+def test_plain_file_turns_from_phong_into_gi_while_watched(browser, tmp_path, render, model):
     file = write_block(tmp_path / "block.npz")
     st = store_for(file)
-    srv = ViewServer(st, bake="ao").start()
+    # DI: a gathering bake, so a 1-sample preview first (luxel/view/preview.py), each of its
+    # chunks replaced by the real bake's (few samples: a quick test).
+    opts = ("--samples", "4", "--prepass-samples", "2") if model == "di" else ()
+    srv = ViewServer(st, bake=model, bake_options=opts).start()
     pg = browser.new_page()
     errors: list[str] = []
     pg.on("pageerror", lambda e: errors.append(str(e)))
@@ -57,17 +60,23 @@ def test_plain_file_turns_from_phong_into_gi_while_watched(browser, tmp_path, re
         sh = shoot(pg, mode="phong-shadows")
         assert np.abs(first.astype(int) - sh.astype(int)).mean() < 1.0
         pg.evaluate("window.luxel.set({mode: 'plt'})")
-        seen, images = set(), []
+        seen, images, previews = set(), [], set()
         t0 = time.time()
         while time.time() - t0 < 300:
-            f = pg.evaluate("window.luxel.status()")["bake"]["frames"][0]
+            # The page's last status and its readout (written from the same poll).
+            f, text = pg.evaluate("[window.luxel.status().bake.frames[0],"
+                                  " document.getElementById('bake').textContent]")
             seen.add(f["chunks_done"])
+            if f.get("preview_chunks_done") and f["chunks_done"] < (f["n_chunks"] or 0):
+                previews.add(f["preview_chunks_done"])
+                assert "preview at 1 sample per texel" in text, text
             if render == "server":
                 images.append(shoot(pg))
             if f["complete"]:
                 break
             time.sleep(0.5)
         assert len(seen - {0, None}) >= 2, seen  # textures arrived in several steps
+        assert bool(previews) == (model == "di"), previews
         assert "baked" in pg.inner_text("#bake")
         time.sleep(2.5)  # the page notices the finished bake and loads the final set
         final = shoot(pg, mode="plt", rep="raw")

@@ -460,7 +460,7 @@ _CACHE_LOCK = threading.Lock()
 
 def bake_status(store, k: int) -> dict | None:
     """Frame ``k``'s ``plt_status``, or, before its real bake begins, that of its preview
-    (:mod:`luxel.view.preview`) once the preview has a chunk; None when neither."""
+    (:mod:`luxel.view.preview`) once the preview has begun; None when neither."""
     st = store.plt_status(k)
     if st is not None:
         return st
@@ -468,7 +468,7 @@ def bake_status(store, k: int) -> dict | None:
 
     pst = preview_status(store, k)
     # Never "complete": only the real bake's end is (the page then loads the final set).
-    return dict(pst, complete=False) if pst is not None and int(pst["chunks_done"]) else None
+    return None if pst is None else dict(pst, complete=False)
 
 
 def partial_textures(store, k: int) -> PartialTextures | None:

@@ -257,7 +257,7 @@ def _compatible(st: dict | None, pst: dict) -> bool:
 
 def preview_textures(store, k: int, st: dict | None) -> tuple[np.ndarray, np.ndarray, dict] | None:
     """Frame ``k``'s preview (codes (N, res, res) as stored, done (N,) bool, its status),
-    or None: no preview with a chunk done, or one not stored like the real bake ``st``."""
+    or None: no preview begun, or one not stored like the real bake ``st``."""
     from ..store import open as open_store
 
     with _LOCK:
@@ -267,7 +267,7 @@ def preview_textures(store, k: int, st: dict | None) -> tuple[np.ndarray, np.nda
     try:
         ps = open_store(p)
         pst = ps.plt_status(0)
-        if pst is None or not int(pst["chunks_done"]) or not _compatible(st, pst):
+        if pst is None or not _compatible(st, pst):
             return None
         b = ps.plts(0, allow_incomplete=True, decode=False)
         return np.asarray(b.textures), np.asarray(b.done, bool), pst
