@@ -124,9 +124,9 @@ class LiveBake:
 
     # -- control ------------------------------------------------------------------------
     def start(self, after: threading.Event | None = None) -> "LiveBake":
-        """Start baking in the background (returns at once). ``after``: the bake's children
-        start once it is set (the viewer's first frame); the bake's kernels, when not
-        cached, are compiled from now on beside it (:mod:`luxel.view.preview`)."""
+        """Start baking in the background (returns at once); ``after``: the bake's
+        processes start once it is set (the viewer's first frame: they would take the
+        cores from its compiling)."""
         self.started = time.time()
         self._thread = threading.Thread(target=self._run, args=(after,), name="luxel-live-bake",
                                         daemon=True)
@@ -137,25 +137,20 @@ class LiveBake:
         from .preview import cold, spawn_ahead
 
         try:
-            kernels = cold(self.model, self.options)
-            k = self._next_frame()
-            if kernels and k is not None:
-                procs = spawn_ahead(self.store.path, k, self.model, self.options, kernels)
-                with self._lock:
-                    self._ahead = procs
-                    if self._stopped:
-                        self._signal_locked(signal.SIGTERM)
-                    elif self._paused:
-                        self._signal_locked(signal.SIGSTOP)
             while after is not None and not after.wait(0.2):
                 if self._stopped:
                     return
-            for p in self._ahead:  # the bake's children would compile the same kernels
-                while p.poll() is None and not self._stopped:
-                    with contextlib.suppress(subprocess.TimeoutExpired):
-                        p.wait(timeout=0.2)
-            with self._lock:
-                self._ahead = []
+            # A gathering DI bake on a fresh machine: its gather kernel compiles in a second
+            # process while the first child compiles the path tracer (luxel.view.preview).
+            kernels = [c for c in cold(self.model, self.options) if c == "gather"]
+            k = self._next_frame()
+            if kernels and k is not None and not self._stopped:
+                procs = spawn_ahead(self.store.path, k, self.model, self.options, kernels,
+                                    self.nice)
+                with self._lock:
+                    self._ahead = procs
+                    if self._paused:
+                        self._signal_locked(signal.SIGSTOP)
             self._loop()
         finally:
             self._previews.close()

@@ -7,16 +7,17 @@ first final chunk (the final pass looks the pre-pass up at its hit points). Star
 the viewer's first frame, as before, the first chunk of the demo's 17k-particle DI bake
 reached the page after 93 s on an idle machine. So:
 
-* **Compiled ahead.** When the bake's kernels are not in the on-disk cache (no marker
-  ``bake-<kernel>-<grid|bvh>`` beside the warm-up's, :mod:`luxel.view.warmup`), the viewer
-  starts one process per kernel at once, beside the warm-up workers
-  (``python -m luxel.view.preview --kernel K -- bake STORE --frames F ...``: the recipe as
-  ``luxel bake`` makes it from those options, run on one particle of the real frame with
+* **Compiled beside.** A gathering bake needs two kernels, each compiled on one core: when
+  the gather's is not in the on-disk cache (no marker ``bake-gather-<grid|bvh>`` beside the
+  warm-up's, :mod:`luxel.view.warmup`), the viewer starts a second process that compiles it
+  (``python -m luxel.view.preview --kernel gather -- bake STORE --frames F ...``: the recipe
+  as ``luxel bake`` makes it from those options, run on one particle of the real frame with
   empty neighbour lists: the same types as the bake's, so its specialisation is the one the
-  bake loads). They run at niceness :data:`AHEAD_NICE`, so that they take little from the
-  first frame's compiling; the warm-up's later steps (the fused kernels) run at a higher
-  niceness still (``warmup.LATE_NICE``), so that after the first frame the bake's kernels
-  come first. The bake's children start once these have exited.
+  bake loads) while the bake's first child compiles the path tracer. Both start after the
+  viewer's first frame, as the bake always did (started beside the warm-up at a lower
+  priority, they cost the 0.5M cold first frame 5-18 % under load and gained < 2 s); the
+  warm-up's later steps (the fused kernels) run at a higher niceness
+  (``warmup.LATE_NICE``), so that after the first frame the bake's kernels come first.
 * **Preview.** For a gathering DI bake whose frame has no final chunk yet, a path-traced
   bake of the same model at :data:`PREVIEW_SAMPLES` sample(s) per texel runs first (the
   same ``di_chunk`` kernel as the pre-pass: nothing more to compile; ~0.8 s per 4096
@@ -48,8 +49,6 @@ import numpy as np
 
 #: Samples per texel of the preview (path-traced, every bounce): one path per texel.
 PREVIEW_SAMPLES = 1
-#: Niceness of the compile-ahead processes (the first frame's workers run at 0).
-AHEAD_NICE = 10
 #: ``luxel bake`` options the preview keeps (each takes a value): the model, the texture
 #: layout and its storage, so that the preview's codes mean what the real bake's mean.
 _KEEP = {"--bounces", "--albedo", "--sky", "--sun", "--res", "--dtype", "--parametrization",
@@ -94,7 +93,7 @@ def cold(model: str, options: Sequence[str]) -> list[str]:
 
 
 def spawn_ahead(store_path: str | Path, frame: int, model: str, options: Sequence[str],
-                kernels: Sequence[str], nice: int = AHEAD_NICE) -> list[subprocess.Popen]:
+                kernels: Sequence[str], nice: int = 0) -> list[subprocess.Popen]:
     """One process per kernel of ``kernels``, compiling it for frame ``frame`` of the store
     (see the module docstring); they die with this process (Linux)."""
     from .live import MODELS
