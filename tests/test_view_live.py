@@ -98,8 +98,9 @@ def test_view_file_bakes_beside_it_and_resumes_after_kill(tmp_path):
             assert not f["complete"], "the bake finished before it could be interrupted"
             time.sleep(0.2)
         assert seen[0][0] is False or seen[0][1] == 0  # nothing baked before the warm-up
-        # The bake starts once the first frame's kernels are in (the fused ones may go on).
-        assert st["warmup"]["first"] and st["warmup"]["error"] is None
+        # The bake starts once the first frame's kernels are in (Phong + shadows; the PLT
+        # shader and the fused kernels may go on).
+        assert "ray-phong" in st["warmup"]["steps"] and st["warmup"]["error"] is None
         done_before = f["chunks_done"]
     finally:
         proc.send_signal(signal.SIGKILL)  # the viewer dies; its child bake with it (prctl)

@@ -64,12 +64,13 @@ class ViewServer:
         return f"http://{h}:{self.port}/"
 
     def _begin(self) -> None:
-        # The first frame's kernels first, then the bake's children (they would take half
-        # the cores from the compiler); the bake's own kernels, when not cached, compile
-        # from now on at a lower priority (luxel.view.preview), the fused kernels after them.
+        # The first frame's kernels first, then the bake (it would take half the cores from
+        # the compiler): from when Phong + shadows can be drawn, beside the PLT shader's
+        # compiling (one worker: the other core is free); the fused kernels after the bake's
+        # (warmup.LATE_NICE, luxel.view.preview).
         self.warmup.start()
         if self.bake is not None and not self._stopping:
-            self.bake.start(after=self.warmup.first)
+            self.bake.start(after=self.warmup.phong)
 
     def start(self) -> "ViewServer":
         """Serve in a daemon thread; returns once the server accepts connections (the

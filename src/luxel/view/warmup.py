@@ -506,6 +506,9 @@ class Warmup:
         self.partial = partial
         self.workers = workers and _marker_dir() is not None
         self.first = threading.Event()
+        #: set once Phong + shadows can be drawn (the first frame's kernels; ``first`` also
+        #: waits for the PLT shaders): the background bake starts then (ViewServer)
+        self.phong = threading.Event()
         self.ready = threading.Event()
         self._cond = threading.Condition()
         self._t0 = time.perf_counter()
@@ -597,6 +600,7 @@ class Warmup:
             self._release()  # a worker must never wait on a warm-up that is over
             self._step = "ready" if self._error is None else "failed"
             with self._cond:
+                self.phong.set()
                 self.first.set()
                 self.ready.set()
                 self._cond.notify_all()
@@ -775,6 +779,9 @@ class Warmup:
             _mark(key)  # its kernels are in the cache now (loaded or compiled here)
         with self._cond:
             self._done[key] = round(time.perf_counter() - self._t0, 2)
+            d = self._done
+            if "accel" in d and "encode" in d and ("ray-phong" in d or "splat-phong" in d):
+                self.phong.set()
             if self._first_ok():
                 self.first.set()
             self._cond.notify_all()
