@@ -41,7 +41,7 @@ def cpu_plt(store_path):
 def test_plain_file_turns_from_phong_into_gi_while_watched(browser, tmp_path, render, model):
     file = write_block(tmp_path / "block.npz")
     st = store_for(file)
-    # DI: a gathering bake, so a 1-sample preview first (luxel/view/preview.py), each of its
+    # DI: a gathering bake, so a 2-sample preview first (luxel/view/preview.py), each of its
     # chunks replaced by the real bake's (few samples: a quick test).
     opts = ("--samples", "4", "--prepass-samples", "2") if model == "di" else ()
     srv = ViewServer(st, bake=model, bake_options=opts).start()
@@ -69,7 +69,7 @@ def test_plain_file_turns_from_phong_into_gi_while_watched(browser, tmp_path, re
             seen.add(f["chunks_done"])
             if f.get("preview_chunks_done") and f["chunks_done"] < (f["n_chunks"] or 0):
                 previews.add(f["preview_chunks_done"])
-                assert "preview at 1 sample per texel" in text, text
+                assert "preview at 2 samples per texel" in text, text
             if render == "server":
                 images.append(shoot(pg))
             if f["complete"]:

@@ -1,7 +1,7 @@
 """``luxel demo``: the whole pipeline on the built-in cracked block.
 
 The viewer opens first, on the demo's store, with the diffuse-interreflection bake running
-in the background and converging in it (Phong + shadows turning into a 1-sample preview of
+in the background and converging in it (Phong + shadows turning into a 2-sample preview of
 the interreflection, then into the real bake chunk by chunk: luxel/view/preview.py); once
 every kernel of the viewer is in, the demo writes its Phong and Phong + shadows images, and
 once the bake is done its compression (PCA 8, VQ 4:1) and the PLT images. The viewer runs

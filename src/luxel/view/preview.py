@@ -1,4 +1,5 @@
-"""The first minute of the viewer's background bake: its kernels compiled ahead, and a preview.
+"""The first minute of the viewer's background bake: its second kernel compiled beside the
+first, and a preview.
 
 On a fresh machine a diffuse-interreflection bake spends its first minute compiling (on 2
 idle cores: the path tracer ``di_chunk`` ~36 s, the gather ``gather_chunk`` ~22 s, one core
@@ -20,8 +21,8 @@ reached the page after 93 s on an idle machine. So:
   (``warmup.LATE_NICE``), so that after the first frame the bake's kernels come first.
 * **Preview.** For a gathering DI bake whose frame has no final chunk yet, a path-traced
   bake of the same model at :data:`PREVIEW_SAMPLES` sample(s) per texel runs first (the
-  same ``di_chunk`` kernel as the pre-pass: nothing more to compile; ~0.8 s per 4096
-  particles on 2 cores at 1 sample, 3 bounces), into a store of that one frame in a
+  same ``di_chunk`` kernel as the pre-pass: nothing more to compile; ~1.5 s per 4096
+  particles on 2 cores at 2 samples, 3 bounces), into a store of that one frame in a
   temporary folder, **held apart from the real bake** (never written into the user's
   store). It is an unbiased estimate of the same quantity (the full B-bounce
   interreflection), only noisier; the page shows it where the real bake has no chunk yet,
@@ -47,8 +48,10 @@ from typing import Any
 
 import numpy as np
 
-#: Samples per texel of the preview (path-traced, every bounce): one path per texel.
-PREVIEW_SAMPLES = 1
+#: Samples per texel of the preview (path-traced, every bounce). One path per texel leaves
+#: many texels at exactly 0 (a path that never reaches the sky): a speckled picture; two
+#: look much closer to the finished bake for ~1.8x the cost (looked at on the demo's block).
+PREVIEW_SAMPLES = 2
 #: ``luxel bake`` options the preview keeps (each takes a value): the model, the texture
 #: layout and its storage, so that the preview's codes mean what the real bake's mean.
 _KEEP = {"--bounces", "--albedo", "--sky", "--sun", "--res", "--dtype", "--parametrization",
