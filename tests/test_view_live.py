@@ -9,6 +9,7 @@ real process baking a plain file into the store beside it, killed mid-bake and r
 from __future__ import annotations
 
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -282,6 +283,19 @@ def test_preview_fills_in_where_the_real_bake_has_no_chunk(tmp_path):
     finally:
         pv.close()
     assert not pv._dir.exists()
+    # A folder left by a viewer that died (its owner gone) is removed by the next one.
+    import os
+    import tempfile
+
+    dead = Path(tempfile.mkdtemp(prefix=preview._PREFIX))
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    (dead / "owner").write_text(str(child.pid))
+    alive = Path(tempfile.mkdtemp(prefix=preview._PREFIX))
+    (alive / "owner").write_text(str(os.getpid()))
+    preview._sweep()
+    assert not dead.exists() and alive.exists()
+    shutil.rmtree(alive)
 
 
 def test_di_view_shows_a_preview_first_and_ends_in_the_one_shot_bits(tmp_path):

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import shutil
 import signal
 import subprocess
@@ -102,8 +103,6 @@ def spawn_ahead(store_path: str | Path, frame: int, model: str, options: Sequenc
     from .live import MODELS
 
     def lower() -> None:
-        import os
-
         os.nice(nice)
         with contextlib.suppress(Exception):
             import ctypes
@@ -199,7 +198,9 @@ class Previews:
             from ..store import create
 
             if self._dir is None:
-                self._dir = Path(tempfile.mkdtemp(prefix="luxel-preview-"))
+                _sweep()
+                self._dir = Path(tempfile.mkdtemp(prefix=_PREFIX))
+                (self._dir / "owner").write_text(str(os.getpid()))
             p = self._dir / f"frame-{k}.zarr"
             create(p, self.store.scene, frames=[k])
             self._paths[k] = p
@@ -230,6 +231,20 @@ class Previews:
 
 _ACTIVE: dict[tuple[str, int], Path] = {}
 _LOCK = threading.Lock()
+_PREFIX = "luxel-preview-"
+
+
+def _sweep() -> None:
+    """Remove the preview folders of viewers that died without cleaning up (SIGTERM, kill
+    -9: no ``close``): those whose owner process is gone."""
+    for d in Path(tempfile.gettempdir()).glob(_PREFIX + "*"):
+        try:
+            pid = int((d / "owner").read_text())
+            os.kill(pid, 0)  # raises when no such process
+        except ProcessLookupError:
+            shutil.rmtree(d, ignore_errors=True)
+        except (OSError, ValueError):  # not ours to judge (another user's, being made)
+            continue
 
 
 def _status(p: Path) -> dict | None:
