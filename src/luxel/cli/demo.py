@@ -1,10 +1,11 @@
 """``luxel demo``: the whole pipeline on the built-in cracked block.
 
 The viewer opens first, on the demo's store, with the diffuse-interreflection bake running
-in the background and converging in it (Phong + shadows turning into global illumination
-chunk by chunk); once the viewer can draw, the demo writes its Phong and Phong + shadows
-images, and once the bake is done its compression (PCA 8, VQ 4:1) and the PLT images. The viewer runs until
-Ctrl-C; ``--no-view`` bakes in the foreground and stops after the images. Rerunning
+in the background and converging in it (Phong + shadows turning into a 2-sample preview of
+the interreflection, then into the real bake chunk by chunk: luxel/view/preview.py); once
+every kernel of the viewer is in, the demo writes its Phong and Phong + shadows images, and
+once the bake is done its compression (PCA 8, VQ 4:1) and the PLT images. The viewer runs
+until Ctrl-C; ``--no-view`` bakes in the foreground and stops after the images. Rerunning
 resumes: a finished bake is not redone.
 """
 
@@ -63,9 +64,10 @@ def run(args: argparse.Namespace) -> int:
                 bake="di", bake_options=("--samples", str(DEMO_SAMPLES), "--force"),
                 warm_workers=workers)
     try:
-        # The demo's own images once the viewer can draw (until then the cores compile the
-        # viewer's first frame; the images' kernels would delay it), while the bake runs.
-        srv.warmup.first.wait()
+        # The demo's own images once every kernel of the viewer is in (they use its fused
+        # kernels: compiled here, beside the workers, they would hold this process's GIL
+        # and take the cores from the viewer's first frames and the bake's first chunks).
+        srv.warmup.ready.wait()
         _phong_images(out)
         if srv.bake is None or srv.bake.wait():
             _plt_images(path, out, args.quiet)

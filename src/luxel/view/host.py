@@ -65,14 +65,12 @@ class ViewServer:
 
     def _begin(self) -> None:
         # The first frame's kernels first, then the bake (it would take half the cores from
-        # the compiler); the fused kernels go on compiling beside the bake.
+        # the compiler): from when Phong + shadows can be drawn, beside the PLT shader's
+        # compiling (one worker: the other core is free); the fused kernels after the bake's
+        # (warmup.LATE_NICE, luxel.view.preview).
         self.warmup.start()
-        if self.bake is not None:
-            def later() -> None:
-                self.warmup.first.wait()
-                if not self._stopping:
-                    self.bake.start()
-            threading.Thread(target=later, daemon=True).start()
+        if self.bake is not None and not self._stopping:
+            self.bake.start(after=self.warmup.phong)
 
     def start(self) -> "ViewServer":
         """Serve in a daemon thread; returns once the server accepts connections (the
