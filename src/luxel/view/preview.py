@@ -137,7 +137,8 @@ def ahead_main(argv: Sequence[str]) -> int:
     model = model_from_args(args.model, args)
     # As `luxel bake` makes it (cli/bake.py): only the types matter here, not the counts.
     recipe = Recipe(model, args.res, args.samples, args.estimator, args.prepass_samples,
-                    args.seed, args.parametrization, args.sampler, args.counts, args.denoise)
+                    args.seed, args.parametrization, args.sampler, args.counts, args.denoise,
+                    ao_estimator=getattr(args, "ao_estimator", None))
     st = open_store(args.input)
     frame = st.scene[int(args.frames)]
     acc = _accel.build(frame)
