@@ -86,15 +86,25 @@ def build_grid(centers: np.ndarray, radii: np.ndarray, per_cell: float = 1.0
     g_lo (3,) f64, g_cell (3,) f64, g_dims (3,) i64, g_start (C+1,) i64, g_items (M,) i32,
     g_spheres (M, 4) f32
     """
+    lo, hi = grid_bounds(centers, radii)
+    return grid_fields(centers, radii, lo, hi, choose_cell(centers, radii, lo, hi, per_cell))
+
+
+def grid_bounds(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi), each (3,) float64: the spheres' bounding box, padded so that hit points
+    computed in float64 from float32 data always fall inside."""
     c64 = centers.astype(np.float64)
     r64 = radii.astype(np.float64)
     lo = (c64 - r64[:, None]).min(axis=0)
     hi = (c64 + r64[:, None]).max(axis=0)
-    # Pad so that hit points computed in float64 from float32 data always fall inside.
     pad = 1e-5 * max(float(np.max(hi - lo)), float(r64.max())) + 1e-6
-    lo -= pad
-    hi += pad
-    h = choose_cell(centers, radii, lo, hi, per_cell)
+    return lo - pad, hi + pad
+
+
+def grid_fields(centers: np.ndarray, radii: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                h: float) -> tuple:
+    """The grid fields (as :func:`build_grid` returns them) of cubic cells of edge ``h`` over
+    the box [lo, hi] (from :func:`grid_bounds`)."""
     dims = np.maximum(np.ceil((hi - lo) / h).astype(np.int64), 1)
     counts = np.zeros(int(np.prod(dims)), np.int64)
     _scatter(centers, radii, lo, 1.0 / h, dims, counts, np.zeros(1, np.int64),

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..accel import MAX_GRID_CROWDING, BVHAccel, GridAccel, grid_crowding
-from ..accel._grid import _gather, _scatter
+from ..accel._grid import grid_bounds, grid_fields
 from ..accel._neighbours import Neighbours
 
 __all__ = ["AOLists", "WALK_CELL", "ao_lists", "ao_walk"]
@@ -51,26 +51,10 @@ def _grid_with_cell(centers: np.ndarray, radii: np.ndarray, h: float,
                     max_cells: int) -> GridAccel:
     """A :class:`GridAccel` over the spheres with cells of edge ``h`` (grown by 1.25x until
     there are at most ``max_cells``); the same fields as ``accel.build``'s grid."""
-    c64 = centers.astype(np.float64)
-    r64 = radii.astype(np.float64)
-    lo = (c64 - r64[:, None]).min(axis=0)
-    hi = (c64 + r64[:, None]).max(axis=0)
-    pad = 1e-5 * max(float(np.max(hi - lo)), float(r64.max())) + 1e-6
-    lo -= pad
-    hi += pad
+    lo, hi = grid_bounds(centers, radii)
     while np.prod(np.maximum(np.ceil((hi - lo) / h), 1)) > max_cells:
         h *= 1.25
-    dims = np.maximum(np.ceil((hi - lo) / h).astype(np.int64), 1)
-    counts = np.zeros(int(np.prod(dims)), np.int64)
-    _scatter(centers, radii, lo, 1.0 / h, dims, counts, np.zeros(1, np.int64),
-             np.zeros(0, np.int32), False)
-    start = np.zeros(len(counts) + 1, np.int64)
-    np.cumsum(counts, out=start[1:])
-    items = np.empty(int(start[-1]), np.int32)
-    _scatter(centers, radii, lo, 1.0 / h, dims, counts, start, items, True)
-    spheres = np.empty((len(items), 4), np.float32)
-    _gather(centers, radii, items, spheres)
-    return GridAccel(centers, radii, lo, np.full(3, h), dims, start, items, spheres)
+    return GridAccel(centers, radii, *grid_fields(centers, radii, lo, hi, h))
 
 
 def ao_walk(acc: GridAccel | BVHAccel) -> GridAccel | BVHAccel:
